@@ -1,0 +1,71 @@
+# Argoverse ROS 2 suite. `make setup` once, then `make test`, `make demo`.
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+STAMP := $(VENV)/.argo_setup_stamp
+PKGS := argo_common argo_log_player argo_map_server argo_tracker argo_forecaster argo_synth
+CORE_DIRS := $(foreach p,$(PKGS),src/$(p)/$(p)/core)
+
+# DDS stays on loopback for tests, CI and the demo; a per-run domain id keeps runs apart.
+export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
+export ROS_DOMAIN_ID
+export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
+
+.PHONY: setup venv deps msgs pkgs test lint format demo bench models clean
+
+setup: deps msgs pkgs
+	@$(PY) -c "import rclpy, argo_msgs.msg, argo_msgs.srv, tf2_msgs.msg; print('setup: ok')"
+
+venv:
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+
+# Reinstalls only when requirements.txt / constraints.txt change.
+deps: venv
+	@want=$$(cat requirements.txt constraints.txt | sha256sum | cut -c1-64); \
+	if [ -f $(STAMP) ] && [ "$$(cat $(STAMP))" = "$$want" ]; then echo "deps: up to date"; \
+	else $(PIP) install --disable-pip-version-check -q -r requirements.txt -c constraints.txt 2>&1 \
+	       | grep -v "^WARNING: Location" || true; \
+	     $(PY) -c "import rclpy, torch, numpy, scipy, shapely, rosbags, kiss_icp, motmetrics" \
+	       && echo "$$want" > $(STAMP); fi
+	@test -f $(STAMP) || { echo "deps: install failed"; exit 1; }
+
+msgs: deps
+	@tools/build_interfaces.sh
+
+# Our ament_python packages, editable; console scripts land in .venv/bin.
+pkgs: deps
+	@want=$$(cat $(foreach p,$(PKGS),src/$(p)/setup.py) | sha256sum | cut -c1-64); \
+	if [ -f $(VENV)/.argo_pkgs_stamp ] && [ "$$(cat $(VENV)/.argo_pkgs_stamp)" = "$$want" ]; then echo "pkgs: up to date"; \
+	else $(PIP) install --disable-pip-version-check -q --no-deps --no-build-isolation \
+	       $(foreach p,$(PKGS),-e src/$(p)) 2>&1 | grep -v "^WARNING: Location" || true; \
+	     $(PY) -c "import argo_common, argo_log_player, argo_map_server, argo_tracker, argo_forecaster, argo_synth" \
+	       && echo "$$want" > $(VENV)/.argo_pkgs_stamp; fi
+	@test -f $(VENV)/.argo_pkgs_stamp || { echo "pkgs: install failed"; exit 1; }
+
+test: lint
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+lint:
+	$(VENV)/bin/ruff check src tests bench tools
+	$(VENV)/bin/ruff format --check src tests bench tools
+	$(VENV)/bin/mypy $(CORE_DIRS)
+
+format:
+	$(VENV)/bin/ruff format src tests bench tools
+	$(VENV)/bin/ruff check --fix src tests bench tools
+
+demo:
+	@echo "make demo arrives with the end-to-end issue; see README."
+
+bench:
+	@echo "benchmarks: see bench/"
+
+models:
+	@echo "make models arrives with the forecaster issue."
+
+clean:
+	rm -rf .build out

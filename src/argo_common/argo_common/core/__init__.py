@@ -1,0 +1,1 @@
+"""ROS-free shared core: geometry, typing aliases, object states, data lookup."""

@@ -1,0 +1,80 @@
+"""Shared fixtures: the real Argoverse sample data, and real-rclpy helpers on loopback DDS."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+# DDS must never leave loopback, even when pytest is started without the Makefile. These must be
+# set before the first rclpy.init() of the process (Fast DDS reads them at participant creation).
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO_ROOT / "config" / "fastdds_loopback.xml"))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+
+from argo_common.core.data import argoverse_data_dir  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def argoverse_data() -> Path:
+    """The real Argoverse sample data (``$ARGOVERSE_DATA`` or ``../shared/data``); skips when absent."""
+    path = argoverse_data_dir()
+    if path is None:
+        pytest.skip(
+            "real Argoverse sample data not found: set ARGOVERSE_DATA or place it at ../shared/data"
+        )
+    return path
+
+
+@pytest.fixture(scope="session")
+def rclpy_session() -> Iterator[None]:
+    """One rclpy context for the whole test session (real rclpy, loopback DDS)."""
+    rclpy = pytest.importorskip("rclpy")
+    if not rclpy.ok():
+        rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def ros_node(rclpy_session: None, request: pytest.FixtureRequest):
+    """A fresh node per test, destroyed afterwards."""
+    import rclpy
+
+    name = "test_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:50]
+    node = rclpy.create_node(name)
+    yield node
+    node.destroy_node()
+
+
+def spin_until(
+    nodes, predicate: Callable[[], bool], timeout_s: float = 10.0, step_s: float = 0.05
+) -> bool:
+    """Spin ``nodes`` (one node or a list) on one executor until ``predicate()`` or the deadline."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
+    for n in nodes if isinstance(nodes, list | tuple) else [nodes]:
+        executor.add_node(n)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            executor.spin_once(timeout_sec=step_s)
+        return True
+    finally:
+        for n in list(executor.get_nodes()):
+            executor.remove_node(n)
+        executor.shutdown()
+
+
+@pytest.fixture
+def spin() -> Callable[..., bool]:
+    """The spin-until-deadline helper as a fixture: ``spin(node, lambda: cond, timeout_s=5)``."""
+    return spin_until
