@@ -25,9 +25,7 @@ def argoverse_data() -> Path:
     """The real Argoverse sample data (``$ARGOVERSE_DATA`` or ``../shared/data``); skips when absent."""
     path = argoverse_data_dir()
     if path is None:
-        pytest.skip(
-            "real Argoverse sample data not found: set ARGOVERSE_DATA or place it at ../shared/data"
-        )
+        pytest.skip("real Argoverse sample data not found: set ARGOVERSE_DATA or place it at ../shared/data")
     return path
 
 
@@ -52,9 +50,7 @@ def ros_node(rclpy_session: None, request: pytest.FixtureRequest):
     node.destroy_node()
 
 
-def spin_until(
-    nodes, predicate: Callable[[], bool], timeout_s: float = 10.0, step_s: float = 0.05
-) -> bool:
+def spin_until(nodes, predicate: Callable[[], bool], timeout_s: float = 10.0, step_s: float = 0.05) -> bool:
     """Spin ``nodes`` (one node or a list) on one executor until ``predicate()`` or the deadline."""
     from rclpy.executors import SingleThreadedExecutor
 

@@ -3,9 +3,21 @@
 from __future__ import annotations
 
 AV1_CLASSES: tuple[str, ...] = (
-    "VEHICLE", "PEDESTRIAN", "ON_ROAD_OBSTACLE", "LARGE_VEHICLE", "BICYCLE", "BICYCLIST", "BUS",
-    "OTHER_MOVER", "TRAILER", "MOTORCYCLIST", "MOPED", "MOTORCYCLE", "STROLLER",
-    "EMERGENCY_VEHICLE", "ANIMAL",
+    "VEHICLE",
+    "PEDESTRIAN",
+    "ON_ROAD_OBSTACLE",
+    "LARGE_VEHICLE",
+    "BICYCLE",
+    "BICYCLIST",
+    "BUS",
+    "OTHER_MOVER",
+    "TRAILER",
+    "MOTORCYCLIST",
+    "MOPED",
+    "MOTORCYCLE",
+    "STROLLER",
+    "EMERGENCY_VEHICLE",
+    "ANIMAL",
 )
 
 # AV2 category -> AV1 label_class (the evaluation treats VEHICLE == AV2 REGULAR_VEHICLE).

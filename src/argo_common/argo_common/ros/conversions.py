@@ -8,13 +8,13 @@ from collections.abc import Iterable
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Pose, Quaternion, TransformStamped, Vector3
+from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
 from argo_common.core.classes import autoware_label, to_av1_class
 from argo_common.core.objects import ObjectState
 from argo_common.core.se3 import SE3, quat_xyzw_to_wxyz, yaw_from_rotation
-from scipy.spatial.transform import Rotation
 
 _NP_TO_PF = {
     np.dtype(np.int8): PointField.INT8,
@@ -40,7 +40,7 @@ def time_to_ns(stamp: Time) -> int:
 
 
 def seconds_to_duration(seconds: float) -> Duration:
-    ns = int(round(seconds * 1e9))
+    ns = round(seconds * 1e9)
     return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
@@ -94,9 +94,7 @@ def pointcloud2_to_array(msg: PointCloud2) -> np.ndarray:
     width, height, step = int(msg.width), int(msg.height), int(msg.point_step)
     buf = np.frombuffer(msg.data, dtype=np.uint8)
     if buf.size < height * int(msg.row_step) or msg.row_step < width * step:
-        raise ValueError(
-            f"PointCloud2 data has {buf.size} bytes, expected {height} rows of {msg.row_step}"
-        )
+        raise ValueError(f"PointCloud2 data has {buf.size} bytes, expected {height} rows of {msg.row_step}")
     if height > 1 and msg.row_step != width * step:
         buf = buf[: height * msg.row_step].reshape(height, msg.row_step)[:, : width * step].copy()
     return np.frombuffer(buf, dtype=dtype, count=width * height)
@@ -129,7 +127,9 @@ def se3_to_transform_stamped(t: SE3, parent: str, child: str, timestamp_ns: int)
     msg.header.stamp = ns_to_time(timestamp_ns)
     msg.header.frame_id = parent
     msg.child_frame_id = child
-    msg.transform.translation = Vector3(x=float(t.translation[0]), y=float(t.translation[1]), z=float(t.translation[2]))
+    msg.transform.translation = Vector3(
+        x=float(t.translation[0]), y=float(t.translation[1]), z=float(t.translation[2])
+    )
     q = t.quat_xyzw
     msg.transform.rotation = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
     return msg
@@ -169,7 +169,9 @@ def object_state_to_msg(obj: ObjectState):  # -> argo_msgs.msg.TrackedObject
     msg.classification = [
         ObjectClassification(label=autoware_label(av1), argoverse_class=av1, probability=1.0)
     ]
-    msg.pose.pose.position = Point(x=float(obj.center_m[0]), y=float(obj.center_m[1]), z=float(obj.center_m[2]))
+    msg.pose.pose.position = Point(
+        x=float(obj.center_m[0]), y=float(obj.center_m[1]), z=float(obj.center_m[2])
+    )
     msg.pose.pose.orientation = yaw_to_quaternion(obj.yaw_rad)
     if obj.position_covariance is not None:
         msg.pose.covariance = np.asarray(obj.position_covariance, dtype=np.float64).reshape(36)
@@ -210,9 +212,23 @@ def objects_to_array_msg(objects: Iterable[ObjectState], frame_id: str, timestam
 
 
 __all__ = [
-    "array_to_pointcloud2", "pointcloud2_to_array", "pointcloud2_to_xyz", "pointcloud2_dtype",
-    "ns_to_time", "time_to_ns", "seconds_to_duration", "duration_to_seconds",
-    "se3_to_pose", "pose_to_se3", "se3_to_transform_stamped", "transform_to_se3",
-    "yaw_to_quaternion", "quaternion_to_yaw", "track_uuid",
-    "object_state_to_msg", "msg_to_object_state", "objects_to_array_msg", "quat_xyzw_to_wxyz",
+    "array_to_pointcloud2",
+    "duration_to_seconds",
+    "msg_to_object_state",
+    "ns_to_time",
+    "object_state_to_msg",
+    "objects_to_array_msg",
+    "pointcloud2_dtype",
+    "pointcloud2_to_array",
+    "pointcloud2_to_xyz",
+    "pose_to_se3",
+    "quat_xyzw_to_wxyz",
+    "quaternion_to_yaw",
+    "se3_to_pose",
+    "se3_to_transform_stamped",
+    "seconds_to_duration",
+    "time_to_ns",
+    "track_uuid",
+    "transform_to_se3",
+    "yaw_to_quaternion",
 ]

@@ -33,7 +33,9 @@ class Track:
         self.timestamps_s = np.asarray(self.timestamps_s, dtype=np.float64).reshape(-1)
         self.xy = np.asarray(self.xy, dtype=np.float64).reshape(-1, 2)
         if self.xy.shape[0] != self.timestamps_s.shape[0]:
-            raise ValueError(f"track {self.track_id}: {self.xy.shape[0]} positions, {self.timestamps_s.shape[0]} stamps")
+            raise ValueError(
+                f"track {self.track_id}: {self.xy.shape[0]} positions, {self.timestamps_s.shape[0]} stamps"
+            )
 
 
 @dataclass
@@ -73,7 +75,9 @@ class Forecast:
         order = np.argsort(-self.probabilities, kind="stable")[:k]
         p = self.probabilities[order]
         total = p.sum()
-        return Forecast(self.trajectories[order], p / total if total > 0 else np.full(len(order), 1.0 / len(order)))
+        return Forecast(
+            self.trajectories[order], p / total if total > 0 else np.full(len(order), 1.0 / len(order))
+        )
 
 
 @dataclass
