@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from argo_common.core.forecasting_csv import ForecastingCsvError, ForecastingTable, read_forecasting_csv
-from argo_forecaster.core.types import OBS_LEN, PRED_LEN, SEQ_LEN, ObservedScene, Sequence, Track
+from argo_forecaster.core.types import OBS_LEN, SEQ_LEN, ObservedScene, Sequence, Track
 from argo_forecaster.errors import SequenceError
 
 VAL_PERCENT = 20
@@ -57,11 +57,16 @@ def sequence_from_table(table: ForecastingTable) -> Sequence:
     agent_id = _single_track_id(table, "AGENT")
     agent_ts, agent_xy = table.track(agent_id)
     if agent_ts.shape[0] != SEQ_LEN:
-        raise SequenceError(f"{table.path}: AGENT {agent_id} has {agent_ts.shape[0]} rows, expected {SEQ_LEN}")
+        raise SequenceError(
+            f"{table.path}: AGENT {agent_id} has {agent_ts.shape[0]} rows, expected {SEQ_LEN}"
+        )
     t_last_obs = agent_ts[OBS_LEN - 1]
     observed = (table.timestamps_s <= t_last_obs) & (table.track_ids != agent_id)
     others = _tracks_from_rows(
-        table.track_ids[observed], table.object_types[observed], table.timestamps_s[observed], table.xy[observed]
+        table.track_ids[observed],
+        table.object_types[observed],
+        table.timestamps_s[observed],
+        table.xy[observed],
     )
     scene = ObservedScene(
         seq_id=table.seq_id,
@@ -231,7 +236,7 @@ def _unpack(z: Any) -> list[Sequence]:
 def load_files(
     files: list[Path],
     *,
-    cache_dir: str | Path | None | bool = None,
+    cache_dir: str | Path | bool | None = None,
     workers: int | None = None,
     progress: bool = False,
     strict: bool = False,
@@ -260,7 +265,7 @@ def load_files(
         try:
             cache_path.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache_path.with_suffix(f".tmp{os.getpid()}.npz")
-            np.savez(tmp, **_pack(seqs))
+            np.savez(tmp, **_pack(seqs))  # type: ignore[arg-type]
             tmp.replace(cache_path)
         except OSError as exc:
             warnings.warn(f"{cache_path}: cannot write cache ({exc})", stacklevel=2)
@@ -271,7 +276,7 @@ def load_split(
     data_dir: str | Path,
     split: str = "train",
     *,
-    cache_dir: str | Path | None | bool = None,
+    cache_dir: str | Path | bool | None = None,
     workers: int | None = None,
     progress: bool = False,
     strict: bool = False,
