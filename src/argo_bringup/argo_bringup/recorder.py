@@ -1,0 +1,160 @@
+"""``bag_recorder_node``: records topics to a rosbag2 (MCAP by default) through rosbags.
+
+The ROS-less stand-in for ``ros2 bag record``: discovers topics as they appear, subscribes with
+the publishers' reliability and durability (so latched map topics are caught), stores the CDR
+bytes as received (no deserialisation) with the receive time as log time, and closes the bag on
+shutdown; it writes into ``<output>.partial`` and renames it to ``<output>`` when closed cleanly.
+"""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from argo_common.core.rosbag_types import argo_typestore
+
+DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")
+
+
+def import_msg_type(type_name: str):
+    """'pkg/msg/Type' -> the generated Python class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class BagRecorder(Node):
+    def __init__(self) -> None:
+        super().__init__("bag_recorder")
+        self.declare_parameter(
+            "output", "out/bag", ParameterDescriptor(description="rosbag2 directory to write")
+        )
+        self.declare_parameter(
+            "topics", [""], ParameterDescriptor(description="topics to record; empty or [''] = every topic")
+        )
+        self.declare_parameter(
+            "exclude", list(DEFAULT_EXCLUDE), ParameterDescriptor(description="topics never recorded")
+        )
+        self.declare_parameter("storage", "mcap", ParameterDescriptor(description="mcap or sqlite3"))
+        self.declare_parameter(
+            "discovery_period_s", 0.25, ParameterDescriptor(description="how often to look for new topics")
+        )
+        self.output = Path(self.get_parameter("output").value)
+        self.topics = {t for t in self.get_parameter("topics").value if t}
+        self.exclude = set(self.get_parameter("exclude").value)
+        storage = str(self.get_parameter("storage").value)
+        plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
+        if plugin is None:
+            raise ValueError(f"storage must be mcap or sqlite3, got {storage!r}")
+        self.partial = self.output.with_name(self.output.name + ".partial")
+        if self.partial.exists():
+            shutil.rmtree(self.partial)
+        self.output.parent.mkdir(parents=True, exist_ok=True)
+        self.typestore = argo_typestore()
+        self.writer = Writer(self.partial, version=9, storage_plugin=plugin)
+        self.writer.open()
+        self.lock = threading.Lock()
+        self.connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.subs = []
+        self.closed = False
+        period = float(self.get_parameter("discovery_period_s").value)
+        self.create_timer(period, self.discover)
+        self.discover()
+        self.get_logger().info(f"recording to {self.output} ({storage})")
+
+    def _qos_for(self, topic: str) -> QoSProfile:
+        infos = self.get_publishers_info_by_topic(topic)
+        reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        latched = bool(infos) and all(
+            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+        )
+        return QoSProfile(
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
+
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if (
+                topic in self.connections
+                or topic in self.exclude
+                or (self.topics and topic not in self.topics)
+            ):
+                continue
+            if not self.get_publishers_info_by_topic(topic):
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            type_name = types[0]
+            try:
+                msg_type = import_msg_type(type_name)
+            except (ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().warning(f"not recording {topic}: type {type_name} unavailable ({exc})")
+                self.connections[topic] = None
+                continue
+            if type_name not in self.typestore.types:
+                self.get_logger().warning(f"not recording {topic}: rosbags does not know {type_name}")
+                self.connections[topic] = None
+                continue
+            with self.lock:
+                self.connections[topic] = self.writer.add_connection(
+                    topic, type_name, typestore=self.typestore, serialization_format="cdr"
+                )
+                self.counts[topic] = 0
+            self.subs.append(
+                self.create_subscription(
+                    msg_type,
+                    topic,
+                    lambda data, t=topic: self.on_message(t, data),
+                    self._qos_for(topic),
+                    raw=True,
+                )
+            )
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def on_message(self, topic: str, data: bytes) -> None:
+        with self.lock:
+            if self.closed:
+                return
+            self.writer.write(self.connections[topic], time.time_ns(), data)
+            self.counts[topic] += 1
+
+    def close(self) -> None:
+        with self.lock:
+            if self.closed:
+                return
+            self.closed = True
+            self.writer.close()
+        if self.output.exists():
+            shutil.rmtree(self.output)
+        self.partial.rename(self.output)
+        summary = ", ".join(f"{t}: {n}" for t, n in sorted(self.counts.items()))
+        self.get_logger().info(f"bag closed: {self.output} ({summary})")
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagRecorder()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
