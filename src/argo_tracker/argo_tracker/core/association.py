@@ -1,0 +1,44 @@
+"""Step 5: Hungarian association of predicted tracks and detections on centroid distance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
+
+from argo_common.core.typing import NDArrayFloat
+
+
+@dataclass
+class Association:
+    matches: np.ndarray  # (M, 2) int: (track index, detection index)
+    unmatched_tracks: np.ndarray  # (T - M,) int
+    unmatched_detections: np.ndarray  # (D - M,) int
+    distances_m: NDArrayFloat  # (M,) centroid distance of each match
+
+
+def associate(track_xy: NDArrayFloat, detection_xy: NDArrayFloat, gate_m: float) -> Association:
+    """Minimum-total-distance one-to-one matching; pairs farther than ``gate_m`` never match.
+
+    Gated pairs get a cost above any feasible assignment, so the solver never trades a feasible
+    match for them; they are then removed from the result.
+    """
+    t = np.asarray(track_xy, dtype=np.float64).reshape(-1, 2)
+    d = np.asarray(detection_xy, dtype=np.float64).reshape(-1, 2)
+    if len(t) == 0 or len(d) == 0:
+        return Association(
+            np.zeros((0, 2), dtype=np.int64), np.arange(len(t)), np.arange(len(d)), np.zeros(0)
+        )
+    dist = cdist(t, d)
+    big = gate_m * (len(t) + len(d) + 1) + 1.0
+    cost = np.where(dist <= gate_m, dist, big)
+    rows, cols = linear_sum_assignment(cost)
+    ok = dist[rows, cols] <= gate_m
+    rows, cols = rows[ok], cols[ok]
+    unmatched_t = np.setdiff1d(np.arange(len(t)), rows)
+    unmatched_d = np.setdiff1d(np.arange(len(d)), cols)
+    return Association(
+        np.stack([rows, cols], axis=1).astype(np.int64), unmatched_t, unmatched_d, dist[rows, cols]
+    )

@@ -1,0 +1,180 @@
+"""Typed configuration of the tracker core (the node's ROS parameters mirror these keys)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from argo_tracker.core.errors import TrackerConfigError
+
+
+@dataclass
+class RoiConfig:
+    #: "driveable_area" (the paper) or "roi" (driveable area dilated by 5 m, argoverse-api).
+    layer: str = "driveable_area"
+    #: Points farther than this from the ego vehicle (xy) are dropped before anything else.
+    max_range_m: float = 100.0
+    #: Points above the ground by more than this are dropped (trees, signs, overhangs).
+    max_height_above_ground_m: float = 3.5
+
+
+@dataclass
+class GroundConfig:
+    #: "map": HD-map ground height with the reference rule |z-h| <= thr or z < h; "plane": RANSAC plane.
+    method: str = "map"
+    threshold_m: float = 0.3
+    ransac_iterations: int = 40
+    ransac_max_points: int = 4000
+    #: Plane fitting only considers points whose z (egovehicle frame) is below this.
+    ransac_max_z_m: float = 0.5
+    #: The plane method fits one plane per cell of this size (xy, egovehicle frame) to follow slopes.
+    ransac_cell_m: float = 40.0
+
+
+@dataclass
+class SegmentationConfig:
+    #: "dbscan": DBSCAN on a scipy KD-tree; "sklearn": scikit-learn DBSCAN; "grid": BEV connected components.
+    method: str = "dbscan"
+    voxel_size_m: float = 0.25
+    eps_m: float = 0.6
+    min_samples: int = 2
+    min_points: int = 8
+
+
+@dataclass
+class DetectionConfig:
+    #: Gates on the segment's BEV extent (the longer / shorter side of its min-area rectangle).
+    min_length_m: float = 1.0
+    max_length_m: float = 7.5
+    max_width_m: float = 3.5
+    min_height_m: float = 0.7
+    max_height_m: float = 3.2
+    min_volume_m3: float = 0.8
+    max_volume_m3: float = 60.0
+    #: The one predefined vehicle box of the paper (length, width, height).
+    box_size_m: tuple[float, float, float] = (4.5, 1.9, 1.6)
+
+
+@dataclass
+class AssociationConfig:
+    gate_m: float = 2.5
+    max_coast_frames: int = 5
+    #: A track is reported once it has this many hits (1: report at birth).
+    min_hits: int = 2
+    #: Report tracks while they coast on their motion model.
+    report_coasting: bool = True
+
+
+@dataclass
+class MotionConfig:
+    #: "cv": constant velocity; "static": zero-velocity random walk.
+    model: str = "cv"
+    process_accel_std_mps2: float = 2.0
+    measurement_pos_std_m: float = 0.4
+    measurement_vel_std_mps: float = 1.5
+    icp_enabled: bool = True
+    icp_iterations: int = 8
+    icp_max_points: int = 64
+    icp_max_correspondence_m: float = 1.0
+    max_speed_mps: float = 35.0
+
+
+@dataclass
+class OrientationConfig:
+    lane_snap: bool = True
+    #: Snap to the lane direction when the segment has at most this many points (the paper's "few").
+    lane_snap_max_points: int = 600
+    lane_snap_min_confidence: float = 0.3
+    #: Above this speed the heading comes from the velocity.
+    motion_min_speed_mps: float = 1.5
+
+
+@dataclass
+class CameraMaskConfig:
+    enabled: bool = False
+    #: A cluster is kept when at least this fraction of its projected points lands on a mask pixel.
+    min_inside_fraction: float = 0.3
+
+
+@dataclass
+class TrackerConfig:
+    roi: RoiConfig = field(default_factory=RoiConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    association: AssociationConfig = field(default_factory=AssociationConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    orientation: OrientationConfig = field(default_factory=OrientationConfig)
+    camera_mask: CameraMaskConfig = field(default_factory=CameraMaskConfig)
+    #: Class name given to every track (the tracker detects vehicles).
+    label_class: str = "VEHICLE"
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        checks = [
+            (self.roi.layer in ("driveable_area", "roi"), f"roi.layer {self.roi.layer!r}"),
+            (self.ground.method in ("map", "plane"), f"ground.method {self.ground.method!r}"),
+            (
+                self.segmentation.method in ("dbscan", "sklearn", "grid"),
+                f"segmentation.method {self.segmentation.method!r}",
+            ),
+            (self.motion.model in ("cv", "static"), f"motion.model {self.motion.model!r}"),
+            (self.roi.max_range_m > 0, "roi.max_range_m must be > 0"),
+            (self.ground.threshold_m >= 0, "ground.threshold_m must be >= 0"),
+            (self.segmentation.voxel_size_m > 0, "segmentation.voxel_size_m must be > 0"),
+            (self.segmentation.eps_m > 0, "segmentation.eps_m must be > 0"),
+            (self.association.gate_m > 0, "association.gate_m must be > 0"),
+            (self.association.max_coast_frames >= 0, "association.max_coast_frames must be >= 0"),
+            (self.association.min_hits >= 1, "association.min_hits must be >= 1"),
+            (len(self.detection.box_size_m) == 3, "detection.box_size_m needs 3 values"),
+        ]
+        bad = [msg for ok, msg in checks if not ok]
+        if bad:
+            raise TrackerConfigError("invalid tracker config: " + "; ".join(bad))
+
+    # --- flat dotted keys (ROS parameters, CLI overrides) -------------------------------------
+    def to_flat(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if hasattr(value, "__dataclass_fields__"):
+                for k, v in asdict(value).items():
+                    out[f"{f.name}.{k}"] = list(v) if isinstance(v, tuple) else v
+            else:
+                out[f.name] = value
+        return out
+
+    @classmethod
+    def from_flat(cls, values: dict[str, Any]) -> TrackerConfig:
+        cfg = cls()
+        cfg.update_flat(values)
+        return cfg
+
+    def update_flat(self, values: dict[str, Any]) -> None:
+        for key, value in values.items():
+            section, _, name = key.partition(".")
+            if not name:
+                if not hasattr(self, section) or section == "validate":
+                    raise TrackerConfigError(f"unknown tracker parameter {key!r}")
+                setattr(self, section, value)
+                continue
+            sub = getattr(self, section, None)
+            if (
+                sub is None
+                or not hasattr(sub, "__dataclass_fields__")
+                or name not in sub.__dataclass_fields__
+            ):
+                raise TrackerConfigError(f"unknown tracker parameter {key!r}")
+            current = getattr(sub, name)
+            if isinstance(current, tuple):
+                value = tuple(float(v) for v in value)
+            elif isinstance(current, bool):
+                value = bool(value)
+            elif isinstance(current, int):
+                value = int(value)
+            elif isinstance(current, float):
+                value = float(value)
+            setattr(sub, name, value)
+        self.validate()

@@ -1,0 +1,116 @@
+"""Step 2: ground removal — HD-map ground height (the paper) or RANSAC plane fitting (ablation).
+
+Both return a boolean "is ground" mask and a per-point height above ground, so the pipeline can
+also drop points far above the ground (trees, overhangs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from argo_common.core.typing import NDArrayFloat
+
+
+def map_ground_mask(
+    points_city: NDArrayFloat, ground_height: NDArrayFloat, threshold_m: float = 0.3
+) -> tuple[np.ndarray, NDArrayFloat]:
+    """The argoverse-api rule: ground when |z - h| <= threshold or z < h (NaN height: not ground).
+
+    Returns (is_ground (N,), height_above_ground (N,), NaN where the map has no height).
+    """
+    z = np.asarray(points_city)[:, 2]
+    h = np.asarray(ground_height, dtype=np.float64)
+    above = z - h
+    with np.errstate(invalid="ignore"):
+        is_ground = (np.abs(above) <= threshold_m) | (above < 0)
+    return is_ground, above
+
+
+def fit_plane_ransac(
+    points: NDArrayFloat,
+    threshold_m: float = 0.2,
+    iterations: int = 40,
+    max_points: int = 4000,
+    rng: np.random.Generator | None = None,
+    max_tilt_deg: float = 15.0,
+) -> tuple[NDArrayFloat, int] | None:
+    """Plane ``n . p + d = 0`` (unit normal, n_z > 0) by RANSAC, all hypotheses scored at once.
+
+    Returns ((a, b, c, d), n_inliers) after a least-squares refit on the inliers, or None when
+    fewer than 3 points / no near-horizontal plane exists.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 3:
+        return None
+    rng = np.random.default_rng(0) if rng is None else rng
+    sample = p if len(p) <= max_points else p[rng.choice(len(p), max_points, replace=False)]
+    idx = rng.integers(0, len(sample), size=(iterations, 3))
+    a, b, c = sample[idx[:, 0]], sample[idx[:, 1]], sample[idx[:, 2]]
+    normal = np.cross(b - a, c - a)
+    norm = np.linalg.norm(normal, axis=1)
+    ok = norm > 1e-9
+    normal[ok] /= norm[ok, None]
+    normal[normal[:, 2] < 0] *= -1.0
+    ok &= normal[:, 2] >= np.cos(np.deg2rad(max_tilt_deg))
+    if not np.any(ok):
+        return None
+    normal, a = normal[ok], a[ok]
+    d = -np.einsum("ij,ij->i", normal, a)
+    dist = np.abs(sample @ normal.T + d)  # (M, K)
+    counts = (dist <= threshold_m).sum(axis=0)
+    best = int(np.argmax(counts))
+    inliers = sample[dist[:, best] <= threshold_m]
+    if len(inliers) >= 3:  # refit z = ax + by + c by least squares
+        A = np.c_[inliers[:, 0], inliers[:, 1], np.ones(len(inliers))]
+        coef, *_ = np.linalg.lstsq(A, inliers[:, 2], rcond=None)
+        n = np.array([-coef[0], -coef[1], 1.0])
+        scale = np.linalg.norm(n)
+        plane = np.array([n[0], n[1], n[2], -coef[2]]) / scale
+        return plane, len(inliers)
+    return np.r_[normal[best], d[best]], int(counts[best])
+
+
+def plane_ground_mask(
+    points_ego: NDArrayFloat,
+    threshold_m: float = 0.3,
+    iterations: int = 40,
+    max_points: int = 4000,
+    max_z_m: float = 0.5,
+    cell_m: float = 40.0,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, NDArrayFloat]:
+    """Ground by RANSAC planes, one per ``cell_m`` square (egovehicle frame), a global plane as fallback.
+
+    A point is ground when its signed height above its cell's plane is <= threshold (below counts
+    as ground, like the map rule). Returns (is_ground (N,), height_above_plane (N,)).
+    """
+    p = np.asarray(points_ego, dtype=np.float64)
+    rng = np.random.default_rng(0) if rng is None else rng
+    height = np.full(len(p), np.nan)
+    if len(p) == 0:
+        return np.zeros(0, dtype=bool), height
+    low = p[:, 2] <= max_z_m
+    fit = fit_plane_ransac(p[low], threshold_m, iterations, max_points, rng)
+    if fit is None:
+        height = p[:, 2].copy()  # no plane: assume a flat ground at z = 0 of the egovehicle frame
+    else:
+        plane = fit[0]
+        height = (p[:, :3] @ plane[:3] + plane[3]) / plane[2] * 1.0
+    cells = np.floor(p[:, :2] / cell_m).astype(np.int64)
+    key = cells[:, 0] * 1_000_003 + cells[:, 1]
+    order = np.argsort(key, kind="stable")
+    uniq, start = np.unique(key[order], return_index=True)
+    bounds = np.r_[start, len(order)]
+    min_inliers = 50
+    for k in range(len(uniq)):  # a loop over ~25 cells, not over points
+        members = order[bounds[k] : bounds[k + 1]]
+        cand = members[low[members]]
+        if len(cand) < min_inliers:
+            continue
+        cell_fit = fit_plane_ransac(p[cand], threshold_m, iterations, max_points // 4, rng)
+        if cell_fit is None or cell_fit[1] < min_inliers:
+            continue
+        plane = cell_fit[0]
+        height[members] = (p[members, :3] @ plane[:3] + plane[3]) / plane[2]
+    is_ground = height <= threshold_m
+    return is_ground, height

@@ -1,0 +1,242 @@
+"""What the tracker needs from the HD map, behind one small interface.
+
+Per sweep the tracker asks for ~100k raster look-ups (driveable area / ROI, ground height) and a
+few dozen lane directions. Raster look-ups are answered from a cached local tile around the ego
+vehicle (pure numpy indexing); the tile is refetched when the ego vehicle moves towards its edge.
+A tile comes either from a local ``argo_map_server.core.ArgoverseMap`` (``tile_from_argoverse_map``)
+or from the map server's ``GetLocalMap`` service (the node builds it from the response).
+Lane directions go to a ``LaneQuery`` callable (the local map, or the map server's services).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from argo_common.core.typing import NDArrayFloat
+from argo_tracker.core.errors import MapUnavailableError
+
+LAYERS = ("driveable_area", "roi")
+
+
+@dataclass
+class MapTile:
+    """Rasters of one square area of the city frame; cell (row, col) covers
+    ``origin + (col, row) * resolution`` .. ``+ resolution`` (row-major, origin = lower-left corner)."""
+
+    origin_xy: NDArrayFloat
+    resolution_m: float
+    driveable: np.ndarray  # (H, W) bool
+    roi: np.ndarray  # (H, W) bool
+    ground_height: np.ndarray  # (H, W) float32, NaN unknown
+
+    def __post_init__(self) -> None:
+        self.origin_xy = np.asarray(self.origin_xy, dtype=np.float64).reshape(2)
+        self.driveable = np.asarray(self.driveable, dtype=bool)
+        self.roi = np.asarray(self.roi, dtype=bool)
+        self.ground_height = np.asarray(self.ground_height, dtype=np.float32)
+        shape = self.driveable.shape
+        if len(shape) != 2 or self.roi.shape != shape or self.ground_height.shape != shape:
+            raise MapUnavailableError(
+                f"map tile grids disagree: driveable {shape}, roi {self.roi.shape}, "
+                f"ground {self.ground_height.shape}"
+            )
+        if not self.resolution_m > 0:
+            raise MapUnavailableError(f"map tile resolution must be > 0, got {self.resolution_m}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.driveable.shape[0]), int(self.driveable.shape[1]))
+
+    @property
+    def center_xy(self) -> NDArrayFloat:
+        h, w = self.shape
+        return self.origin_xy + 0.5 * self.resolution_m * np.array([w, h], dtype=np.float64)
+
+    def cell_index(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row, col, inside) of (N, 2) city points; outside cells get index 0 and inside=False."""
+        ij = np.floor((np.asarray(xy)[:, :2] - self.origin_xy) / self.resolution_m)
+        h, w = self.shape
+        col, row = ij[:, 0], ij[:, 1]
+        inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+        col = np.where(inside, col, 0).astype(np.intp)
+        row = np.where(inside, row, 0).astype(np.intp)
+        return row, col, inside
+
+    def layer_mask(self, xy: NDArrayFloat, layer: str = "driveable_area") -> np.ndarray:
+        grid = self.driveable if layer == "driveable_area" else self.roi
+        row, col, inside = self.cell_index(xy)
+        return grid[row, col] & inside
+
+    def ground_height_at(self, xy: NDArrayFloat) -> NDArrayFloat:
+        row, col, inside = self.cell_index(xy)
+        h = self.ground_height[row, col].astype(np.float64)
+        h[~inside] = np.nan
+        return h
+
+    def covers(self, xy: NDArrayFloat, margin_m: float) -> bool:
+        """Whether the square of half-size ``margin_m`` around ``xy`` lies inside the tile."""
+        h, w = self.shape
+        lo = self.origin_xy + margin_m
+        hi = self.origin_xy + np.array([w, h]) * self.resolution_m - margin_m
+        p = np.asarray(xy, dtype=np.float64)[:2]
+        return bool(np.all(p >= lo) and np.all(p <= hi))
+
+
+@dataclass
+class LaneInfo:
+    """Per query point: unit lane direction (K, 2), confidence (K,), in-intersection flag (K,)."""
+
+    direction: NDArrayFloat
+    confidence: NDArrayFloat
+    in_intersection: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> LaneInfo:
+        return cls(np.zeros((n, 2)), np.zeros(n), np.zeros(n, dtype=bool))
+
+
+class TrackerMap(Protocol):
+    def prepare(self, ego_xy: NDArrayFloat) -> None: ...
+    def layer_mask(self, xy: NDArrayFloat, layer: str) -> np.ndarray: ...
+    def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat: ...
+    def lane_info(self, xy: NDArrayFloat) -> LaneInfo: ...
+
+
+TileFetcher = Callable[[NDArrayFloat, float, float], MapTile]  # (center_xy, size_m, resolution_m)
+LaneQuery = Callable[[NDArrayFloat], LaneInfo]
+
+
+class TiledMap:
+    """A ``TrackerMap`` answering raster queries from a cached tile, lanes from ``lane_query``.
+
+    ``fetch`` may raise ``MapUnavailableError``; then the previous tile is kept (when there is one).
+    """
+
+    def __init__(
+        self,
+        fetch: TileFetcher,
+        lane_query: LaneQuery | None,
+        tile_size_m: float = 260.0,
+        resolution_m: float = 0.5,
+        keep_margin_m: float = 100.0,
+    ) -> None:
+        if tile_size_m < 2 * keep_margin_m:
+            raise MapUnavailableError(
+                f"tile_size_m {tile_size_m} must be at least twice keep_margin_m {keep_margin_m}"
+            )
+        self._fetch = fetch
+        self._lane_query = lane_query
+        self.tile_size_m = float(tile_size_m)
+        self.resolution_m = float(resolution_m)
+        self.keep_margin_m = float(keep_margin_m)
+        self.tile: MapTile | None = None
+        self.n_fetches = 0
+
+    def set_tile(self, tile: MapTile) -> None:
+        self.tile = tile
+
+    def needs_tile(self, ego_xy: NDArrayFloat) -> bool:
+        return self.tile is None or not self.tile.covers(ego_xy, self.keep_margin_m)
+
+    def prepare(self, ego_xy: NDArrayFloat) -> None:
+        if self.needs_tile(ego_xy):
+            try:
+                self.tile = self._fetch(
+                    np.asarray(ego_xy, dtype=np.float64)[:2], self.tile_size_m, self.resolution_m
+                )
+                self.n_fetches += 1
+            except MapUnavailableError:
+                if self.tile is None:
+                    raise
+
+    def _tile(self) -> MapTile:
+        if self.tile is None:
+            raise MapUnavailableError("no map tile yet: call prepare(ego_xy) first")
+        return self.tile
+
+    def layer_mask(self, xy: NDArrayFloat, layer: str) -> np.ndarray:
+        return self._tile().layer_mask(xy, layer)
+
+    def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat:
+        return self._tile().ground_height_at(xy)
+
+    def lane_info(self, xy: NDArrayFloat) -> LaneInfo:
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if self._lane_query is None or len(xy) == 0:
+            return LaneInfo.empty(len(xy))
+        return self._lane_query(xy)
+
+
+def grid_centers(center_xy: NDArrayFloat, size_m: float, resolution_m: float) -> tuple[NDArrayFloat, int]:
+    """Origin (lower-left) and the (n*n, 2) cell centres of a square tile; returns (centres, n)."""
+    n = int(np.ceil(size_m / resolution_m))
+    origin = (
+        np.floor((np.asarray(center_xy, dtype=np.float64)[:2] - 0.5 * n * resolution_m) / resolution_m)
+        * resolution_m
+    )
+    c = (np.arange(n) + 0.5) * resolution_m
+    gx, gy = np.meshgrid(origin[0] + c, origin[1] + c)  # rows = y, cols = x
+    return np.stack([gx.ravel(), gy.ravel()], axis=1), n
+
+
+def tile_from_argoverse_map(
+    argo_map: Any, city_name: str | None, center_xy: NDArrayFloat, size_m: float, resolution_m: float
+) -> MapTile:
+    """Sample an ``argo_map_server.core.ArgoverseMap`` on a square grid (one batched query per layer)."""
+    centres, n = grid_centers(center_xy, size_m, resolution_m)
+    kw = {} if city_name is None else {"city_name": city_name}
+    try:
+        drive = np.asarray(
+            argo_map.get_raster_layer_points_boolean(centres, "driveable_area", **kw), dtype=bool
+        )
+        roi = np.asarray(argo_map.get_raster_layer_points_boolean(centres, "roi", **kw), dtype=bool)
+        ground = np.asarray(argo_map.get_ground_height_at_xy(centres, **kw), dtype=np.float32)
+    except Exception as exc:  # the map's own errors vary by format; keep the cause
+        raise MapUnavailableError(f"map query for a tile at {center_xy} failed: {exc}") from exc
+    origin = centres[0] - 0.5 * resolution_m
+    return MapTile(origin, resolution_m, drive.reshape(n, n), roi.reshape(n, n), ground.reshape(n, n))
+
+
+def lane_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> LaneQuery:
+    """Batched lane directions + intersection flags from an ``ArgoverseMap``."""
+    kw = {} if city_name is None else {"city_name": city_name}
+    cache: dict[int, bool] = {}
+
+    def query(xy: NDArrayFloat) -> LaneInfo:
+        try:
+            dirs, conf = argo_map.get_lane_direction(xy, **kw)
+            ids = np.asarray(argo_map.get_nearest_lane_ids(xy, **kw)).reshape(-1)
+        except Exception as exc:
+            raise MapUnavailableError(f"lane direction query failed: {exc}") from exc
+        inter = np.zeros(len(xy), dtype=bool)
+        for i, lane_id in enumerate(ids.tolist()):  # a few dozen objects, cached per lane
+            if lane_id not in cache:
+                try:
+                    cache[lane_id] = bool(argo_map.is_intersection(int(lane_id), **kw))
+                except Exception:
+                    cache[lane_id] = False
+            inter[i] = cache[lane_id]
+        return LaneInfo(
+            np.asarray(dirs, dtype=np.float64).reshape(-1, 2),
+            np.asarray(conf, dtype=np.float64).reshape(-1),
+            inter,
+        )
+
+    return query
+
+
+def local_tracker_map(
+    argo_map: Any, city_name: str | None, tile_size_m: float = 260.0, resolution_m: float = 0.5
+) -> TiledMap:
+    """A ``TiledMap`` over a locally loaded ``ArgoverseMap``."""
+    return TiledMap(
+        lambda c, s, r: tile_from_argoverse_map(argo_map, city_name, c, s, r),
+        lane_query_from_argoverse_map(argo_map, city_name),
+        tile_size_m=tile_size_m,
+        resolution_m=resolution_m,
+        keep_margin_m=min(100.0, tile_size_m / 2),
+    )

@@ -1,0 +1,158 @@
+"""Step 6: motion — 2D point-to-point ICP between a track's previous and current segment as the
+velocity measurement of a filterpy Kalman filter (constant velocity, or a static model).
+
+ICP is batched over all matched tracks at once: segments are subsampled to at most ``max_points``
+and padded, so nearest neighbours are one (K, n, m) distance tensor (small segments make brute
+force faster than a KD-tree per pair) and the rigid fit is a closed-form 2D Kabsch per track.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from argo_common.core.typing import NDArrayFloat
+
+
+@dataclass
+class IcpResult:
+    yaw_rad: NDArrayFloat  # (K,) rotation of the fitted 2D rigid motion
+    translation_m: NDArrayFloat  # (K, 2): p_cur ≈ R(yaw) @ p_prev + t
+    rmse_m: NDArrayFloat  # (K,) over inlier correspondences (inf when none)
+    inlier_fraction: NDArrayFloat  # (K,)
+
+
+def _pad(
+    clouds: list[NDArrayFloat], max_points: int, rng: np.random.Generator
+) -> tuple[NDArrayFloat, np.ndarray]:
+    n = max(1, min(max_points, max((len(c) for c in clouds), default=1)))
+    out = np.zeros((len(clouds), n, 2))
+    valid = np.zeros((len(clouds), n), dtype=bool)
+    for k, c in enumerate(clouds):  # one slice per track
+        c = np.asarray(c, dtype=np.float64)[:, :2]
+        if len(c) > n:
+            c = c[rng.choice(len(c), n, replace=False)]
+        out[k, : len(c)] = c
+        valid[k, : len(c)] = True
+    return out, valid
+
+
+def icp_2d_batch(
+    source: list[NDArrayFloat],
+    target: list[NDArrayFloat],
+    init_translation: NDArrayFloat | None = None,
+    iterations: int = 8,
+    max_points: int = 64,
+    max_correspondence_m: float = 1.0,
+    rng: np.random.Generator | None = None,
+) -> IcpResult:
+    """Rigid 2D motions aligning each ``source[k]`` onto ``target[k]`` (point-to-point ICP).
+
+    ``init_translation`` (K, 2) seeds the search (e.g. the centroid shift or the predicted motion).
+    """
+    k_n = len(source)
+    if k_n == 0:
+        return IcpResult(np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    rng = np.random.default_rng(0) if rng is None else rng
+    src, src_ok = _pad(source, max_points, rng)
+    dst, dst_ok = _pad(target, max_points, rng)
+    yaw = np.zeros(k_n)
+    t = (
+        np.zeros((k_n, 2))
+        if init_translation is None
+        else np.asarray(init_translation, dtype=np.float64).copy()
+    )
+    inl = np.zeros(src_ok.shape, dtype=bool)
+    d_min = np.zeros(src_ok.shape)
+    for it in range(iterations):
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (K, 2, 2)
+        moved = np.einsum("kij,knj->kni", rot, src) + t[:, None, :]
+        d2 = ((moved[:, :, None, :] - dst[:, None, :, :]) ** 2).sum(-1)  # (K, n, m)
+        d2 = np.where(dst_ok[:, None, :], d2, np.inf)
+        nn = np.argmin(d2, axis=2)
+        d_min = np.sqrt(np.take_along_axis(d2, nn[..., None], axis=2)[..., 0])
+        # Shrink the correspondence radius over the iterations (coarse to fine).
+        radius = max_correspondence_m * (2.0 if it < iterations // 2 else 1.0)
+        inl = src_ok & (d_min <= radius)
+        matched = np.take_along_axis(dst, nn[..., None].repeat(2, axis=2), axis=1)
+        w = inl.astype(np.float64)
+        wsum = np.maximum(w.sum(1), 1e-9)
+        mu_s = (src * w[..., None]).sum(1) / wsum[:, None]
+        mu_d = (matched * w[..., None]).sum(1) / wsum[:, None]
+        a = (src - mu_s[:, None]) * w[..., None]
+        b = matched - mu_d[:, None]
+        # 2D Kabsch: yaw = atan2(sum(a x b), sum(a . b)).
+        cross = (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]).sum(1)
+        dot = (a * b).sum(-1).sum(1)
+        new_yaw = np.arctan2(cross, dot)
+        c, s = np.cos(new_yaw), np.sin(new_yaw)
+        new_t = mu_d - np.stack([c * mu_s[:, 0] - s * mu_s[:, 1], s * mu_s[:, 0] + c * mu_s[:, 1]], -1)
+        enough = inl.sum(1) >= 3
+        yaw = np.where(enough, new_yaw, yaw)
+        t = np.where(enough[:, None], new_t, t)
+    n_in = inl.sum(1)
+    rmse = np.where(n_in > 0, np.sqrt((np.where(inl, d_min, 0.0) ** 2).sum(1) / np.maximum(n_in, 1)), np.inf)
+    frac = n_in / np.maximum(src_ok.sum(1), 1)
+    return IcpResult(yaw, t, rmse, frac)
+
+
+def make_kalman_filter(
+    xy: NDArrayFloat,
+    model: str = "cv",
+    accel_std_mps2: float = 2.0,
+    pos_std_m: float = 0.4,
+    vel_std_mps: float = 1.5,
+    initial_velocity: NDArrayFloat | None = None,
+) -> KalmanFilter:
+    """A filterpy filter on state (x, y, vx, vy), measurement (x, y, vx, vy).
+
+    ``model="static"`` keeps the velocity at zero (random walk on the position).
+    """
+    kf = KalmanFilter(dim_x=4, dim_z=4)
+    kf.x = np.array([xy[0], xy[1], 0.0, 0.0], dtype=np.float64)
+    if initial_velocity is not None:
+        kf.x[2:] = initial_velocity
+    kf.H = np.eye(4)
+    kf.R = np.diag([pos_std_m**2, pos_std_m**2, vel_std_mps**2, vel_std_mps**2])
+    kf.P = np.diag([pos_std_m**2, pos_std_m**2, 10.0**2, 10.0**2])
+    kf.F = np.eye(4)
+    kf.Q = np.zeros((4, 4))
+    kf.model = model
+    kf.accel_var = accel_std_mps2**2
+    return kf
+
+
+def predict(kf: KalmanFilter, dt_s: float) -> None:
+    """Predict over ``dt_s`` with the filter's model (discrete white-noise acceleration)."""
+    dt = max(float(dt_s), 1e-3)
+    if kf.model == "static":
+        kf.F = np.diag([1.0, 1.0, 0.0, 0.0])
+        q = kf.accel_var * dt**2
+        kf.Q = np.diag([q, q, 0.0, 0.0])
+    else:
+        kf.F = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
+        g = np.array([0.5 * dt**2, dt])
+        q1 = np.outer(g, g) * kf.accel_var
+        q = np.zeros((4, 4))
+        q[np.ix_([0, 2], [0, 2])] = q1
+        q[np.ix_([1, 3], [1, 3])] = q1
+        kf.Q = q
+    kf.predict()
+
+
+def update(kf: KalmanFilter, xy: NDArrayFloat, velocity: NDArrayFloat | None) -> None:
+    """Update with a position measurement and, when ICP gave one, a velocity measurement."""
+    if kf.model == "static":
+        kf.update(np.r_[xy, 0.0, 0.0])
+        kf.x[2:] = 0.0
+        return
+    if velocity is None:
+        # Position only: the velocity rows carry the prediction with a vanishing weight.
+        r = kf.R.copy()
+        r[2, 2] = r[3, 3] = 1e8
+        kf.update(np.r_[xy, kf.x[2:4]], R=r)
+    else:
+        kf.update(np.r_[xy, velocity])

@@ -1,0 +1,320 @@
+"""The per-sweep tracker step: ROI -> ground removal -> segmentation -> detection -> association
+-> motion (ICP + Kalman filter) -> orientation, with per-stage timings.
+
+Tracks live in the city (``map``) frame. ``Tracker.step`` takes the sweep in the egovehicle frame
+with ``city_SE3_egovehicle`` and returns the reported tracks as ``ObjectState`` in the city frame.
+A timestamp that goes backwards (a log replayed in a loop) resets the tracker.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from argo_common.core.objects import ORIENTATION_UNKNOWN, ObjectState
+from argo_common.core.se3 import SE3
+from argo_common.core.typing import NDArrayFloat
+from argo_tracker.core import motion
+from argo_tracker.core.association import associate
+from argo_tracker.core.camera_mask import PinholeCamera, clusters_supported_by_masks
+from argo_tracker.core.config import TrackerConfig
+from argo_tracker.core.detection import Detections, detect_vehicles
+from argo_tracker.core.errors import PointCloudError
+from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
+from argo_tracker.core.map_access import LaneInfo, TrackerMap
+from argo_tracker.core.orientation import choose_heading
+from argo_tracker.core.roi import range_mask, roi_mask
+from argo_tracker.core.segmentation import segment_points
+
+STAGES = ("roi", "ground", "segmentation", "detection", "association", "motion", "orientation")
+
+
+@dataclass
+class Track:
+    track_id: int
+    kf: KalmanFilter
+    z_m: float
+    yaw_rad: float
+    last_points_xy: NDArrayFloat
+    last_seen_ns: int
+    num_points: int
+    hits: int = 1
+    misses: int = 0
+    has_yaw: bool = False
+    orientation_source: int = ORIENTATION_UNKNOWN
+
+    @property
+    def xy(self) -> NDArrayFloat:
+        return np.asarray(self.kf.x[:2], dtype=np.float64)
+
+    @property
+    def velocity_xy(self) -> NDArrayFloat:
+        return np.asarray(self.kf.x[2:4], dtype=np.float64)
+
+
+@dataclass
+class StepResult:
+    timestamp_ns: int
+    objects: list[ObjectState]  # reported tracks, city frame
+    timings_ms: dict[str, float]
+    detections: Detections = field(default_factory=Detections)
+    #: Debug views (egovehicle frame indices into the input sweep): ROI, non-ground, segment labels.
+    roi_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    nonground_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    segment_labels: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    was_reset: bool = False
+
+
+def sweep_xyz(points: np.ndarray) -> NDArrayFloat:
+    """(N, 3) float64 from an (N, >=3) array or a structured array with x, y, z fields."""
+    arr = np.asarray(points)
+    if arr.dtype.names is not None:
+        missing = {"x", "y", "z"} - set(arr.dtype.names)
+        if missing:
+            raise PointCloudError(f"sweep lacks fields {sorted(missing)} (has {arr.dtype.names})")
+        return np.stack([arr["x"], arr["y"], arr["z"]], axis=1).astype(np.float64)
+    if arr.ndim != 2 or arr.shape[1] < 3:
+        raise PointCloudError(f"sweep must be (N, 3+) or structured x/y/z, got shape {arr.shape}")
+    return arr[:, :3].astype(np.float64)
+
+
+class Tracker:
+    """Map-aided LiDAR vehicle tracker (the Argoverse paper's baseline)."""
+
+    def __init__(self, config: TrackerConfig | None = None, tracker_map: TrackerMap | None = None) -> None:
+        self.config = TrackerConfig() if config is None else config
+        self.map = tracker_map
+        self.tracks: list[Track] = []
+        self._next_id = 1
+        self._last_ns: int | None = None
+        self._rng = np.random.default_rng(0)
+        self.cameras: list[PinholeCamera] = []
+
+    def reset(self) -> None:
+        self.tracks = []
+        self._next_id = 1
+        self._last_ns = None
+
+    # ------------------------------------------------------------------------------------------
+    def step(
+        self,
+        points_ego: np.ndarray,
+        city_SE3_egovehicle: SE3,
+        timestamp_ns: int,
+        masks: dict[str, np.ndarray] | None = None,
+    ) -> StepResult:
+        cfg = self.config
+        timings: dict[str, float] = {}
+        t_all = time.perf_counter()
+        was_reset = False
+        if self._last_ns is not None and timestamp_ns <= self._last_ns:
+            self.reset()
+            was_reset = True
+        dt_s = 0.1 if self._last_ns is None else (timestamp_ns - self._last_ns) * 1e-9
+
+        # 1. ROI ---------------------------------------------------------------------------------
+        t0 = time.perf_counter()
+        xyz = sweep_xyz(points_ego)
+        idx = np.flatnonzero(range_mask(xyz, cfg.roi.max_range_m))
+        p_ego = xyz[idx]
+        p_city = city_SE3_egovehicle.transform_points(p_ego)
+        ego_xy = city_SE3_egovehicle.translation[:2]
+        if self.map is not None:
+            self.map.prepare(ego_xy)
+            keep = roi_mask(p_city, self.map, cfg.roi.layer)
+            idx, p_ego, p_city = idx[keep], p_ego[keep], p_city[keep]
+        roi_index = idx
+        timings["roi"] = (time.perf_counter() - t0) * 1e3
+
+        # 2. Ground ------------------------------------------------------------------------------
+        t0 = time.perf_counter()
+        if cfg.ground.method == "map" and self.map is not None:
+            h = self.map.ground_height(p_city[:, :2])
+            is_ground, above = map_ground_mask(p_city, h, cfg.ground.threshold_m)
+            unknown = ~np.isfinite(above)
+            if np.any(unknown):  # no map height here: fall back to a plane fit for those points
+                g2, a2 = plane_ground_mask(
+                    p_ego,
+                    cfg.ground.threshold_m,
+                    cfg.ground.ransac_iterations,
+                    cfg.ground.ransac_max_points,
+                    cfg.ground.ransac_max_z_m,
+                    cfg.ground.ransac_cell_m,
+                    self._rng,
+                )
+                is_ground = np.where(unknown, g2, is_ground)
+                above = np.where(unknown, a2, above)
+        else:
+            is_ground, above = plane_ground_mask(
+                p_ego,
+                cfg.ground.threshold_m,
+                cfg.ground.ransac_iterations,
+                cfg.ground.ransac_max_points,
+                cfg.ground.ransac_max_z_m,
+                cfg.ground.ransac_cell_m,
+                self._rng,
+            )
+        keep = ~is_ground & (above <= cfg.roi.max_height_above_ground_m)
+        idx, p_ego, p_city, above = idx[keep], p_ego[keep], p_city[keep], above[keep]
+        nonground_index = idx
+        timings["ground"] = (time.perf_counter() - t0) * 1e3
+
+        # 3. Segmentation ------------------------------------------------------------------------
+        t0 = time.perf_counter()
+        sc = cfg.segmentation
+        labels = segment_points(
+            p_city[:, :2], sc.method, sc.voxel_size_m, sc.eps_m, sc.min_samples, sc.min_points
+        )
+        if cfg.camera_mask.enabled and masks and self.cameras and len(labels):
+            n_seg = int(labels.max()) + 1
+            ok = clusters_supported_by_masks(
+                p_ego, labels, n_seg, self.cameras, masks, cfg.camera_mask.min_inside_fraction
+            )
+            labels = np.where((labels >= 0) & ~ok[np.maximum(labels, 0)], -1, labels)
+        timings["segmentation"] = (time.perf_counter() - t0) * 1e3
+
+        # 4. Detection ---------------------------------------------------------------------------
+        t0 = time.perf_counter()
+        ground_z = p_city[:, 2] - above
+        dets = detect_vehicles(p_city, labels, ground_z, cfg.detection)
+        timings["detection"] = (time.perf_counter() - t0) * 1e3
+
+        # 5. Association (on predicted positions) -------------------------------------------------
+        t0 = time.perf_counter()
+        for tr in self.tracks:
+            motion.predict(tr.kf, dt_s)
+        track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
+        assoc = associate(track_xy, dets.center_m[:, :2], cfg.association.gate_m)
+        timings["association"] = (time.perf_counter() - t0) * 1e3
+
+        # 6. Motion: ICP velocity measurements + KF updates --------------------------------------
+        t0 = time.perf_counter()
+        mc = cfg.motion
+        matched_t, matched_d = assoc.matches[:, 0], assoc.matches[:, 1]
+        velocities: list[NDArrayFloat | None] = [None] * len(matched_t)
+        if mc.icp_enabled and mc.model == "cv" and len(matched_t):
+            src = [self.tracks[i].last_points_xy for i in matched_t]
+            dst = [dets.points_xy[j] for j in matched_d]
+            c_prev = np.array([s.mean(axis=0) for s in src])
+            c_cur = np.array([d.mean(axis=0) for d in dst])
+            res = motion.icp_2d_batch(
+                src,
+                dst,
+                c_cur - c_prev,
+                mc.icp_iterations,
+                mc.icp_max_points,
+                mc.icp_max_correspondence_m,
+                self._rng,
+            )
+            cy, sy = np.cos(res.yaw_rad), np.sin(res.yaw_rad)
+            moved = np.stack(
+                [cy * c_prev[:, 0] - sy * c_prev[:, 1], sy * c_prev[:, 0] + cy * c_prev[:, 1]], -1
+            )
+            shift = moved + res.translation_m - c_prev
+            for k, i in enumerate(matched_t):
+                tr = self.tracks[i]
+                gap_s = max((timestamp_ns - tr.last_seen_ns) * 1e-9, 1e-3)
+                v = shift[k] / gap_s
+                if (
+                    res.inlier_fraction[k] >= 0.5
+                    and res.rmse_m[k] <= 0.35
+                    and np.hypot(*v) <= mc.max_speed_mps
+                ):
+                    velocities[k] = v
+        for k, (i, j) in enumerate(zip(matched_t, matched_d)):
+            tr = self.tracks[i]
+            motion.update(tr.kf, dets.center_m[j, :2], velocities[k])
+            tr.z_m = float(dets.center_m[j, 2])
+            tr.last_points_xy = dets.points_xy[j]
+            tr.last_seen_ns = int(timestamp_ns)
+            tr.num_points = int(dets.num_points[j])
+            tr.hits += 1
+            tr.misses = 0
+        for i in assoc.unmatched_tracks:
+            self.tracks[i].misses += 1
+        points_yaw = np.full(len(self.tracks), np.nan)
+        num_points = np.array([tr.num_points for tr in self.tracks], dtype=np.int64)
+        if len(matched_t):
+            points_yaw[matched_t] = dets.points_yaw_rad[matched_d]
+        alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= cfg.association.max_coast_frames]
+        self.tracks = [self.tracks[k] for k in alive]
+        points_yaw, num_points = points_yaw[alive], num_points[alive]
+        new = assoc.unmatched_detections
+        for j in new:
+            kf = motion.make_kalman_filter(
+                dets.center_m[j, :2],
+                mc.model,
+                mc.process_accel_std_mps2,
+                mc.measurement_pos_std_m,
+                mc.measurement_vel_std_mps,
+            )
+            self.tracks.append(
+                Track(
+                    self._next_id,
+                    kf,
+                    float(dets.center_m[j, 2]),
+                    0.0,
+                    dets.points_xy[j],
+                    int(timestamp_ns),
+                    int(dets.num_points[j]),
+                )
+            )
+            self._next_id += 1
+        points_yaw = np.r_[points_yaw, dets.points_yaw_rad[new]]
+        num_points = np.r_[num_points, dets.num_points[new]]
+        timings["motion"] = (time.perf_counter() - t0) * 1e3
+
+        # 7. Orientation -------------------------------------------------------------------------
+        t0 = time.perf_counter()
+        if self.tracks:
+            xy = np.array([tr.xy for tr in self.tracks])
+            lanes = LaneInfo.empty(len(xy))
+            if cfg.orientation.lane_snap and self.map is not None:
+                lanes = self.map.lane_info(xy)
+            # A track that is only a few hits old has an unreliable velocity: do not trust it yet.
+            vel = np.array([tr.velocity_xy if tr.hits >= 3 else np.zeros(2) for tr in self.tracks])
+            yaw, source = choose_heading(
+                np.array([tr.yaw_rad for tr in self.tracks]),
+                vel,
+                points_yaw,
+                num_points,
+                lanes,
+                cfg.orientation,
+                np.array([tr.has_yaw for tr in self.tracks]),
+            )
+            for tr, y, s in zip(self.tracks, yaw, source):
+                tr.yaw_rad, tr.orientation_source, tr.has_yaw = float(y), int(s), True
+        timings["orientation"] = (time.perf_counter() - t0) * 1e3
+
+        objects = [self._to_object(tr) for tr in self.tracks if self._reported(tr)]
+        self._last_ns = int(timestamp_ns)
+        timings["total"] = (time.perf_counter() - t_all) * 1e3
+        return StepResult(
+            int(timestamp_ns), objects, timings, dets, roi_index, nonground_index, labels, was_reset
+        )
+
+    # ------------------------------------------------------------------------------------------
+    def _reported(self, tr: Track) -> bool:
+        ac = self.config.association
+        return tr.hits >= ac.min_hits and (tr.misses == 0 or ac.report_coasting)
+
+    def _to_object(self, tr: Track) -> ObjectState:
+        cov = np.zeros((6, 6))
+        cov[:2, :2] = tr.kf.P[:2, :2]
+        cov[2, 2] = 0.25
+        cov[5, 5] = 0.1
+        return ObjectState(
+            track_id=str(tr.track_id),
+            label_class=self.config.label_class,
+            center_m=np.array([tr.xy[0], tr.xy[1], tr.z_m]),
+            yaw_rad=tr.yaw_rad,
+            size_m=np.asarray(self.config.detection.box_size_m, dtype=np.float64),
+            velocity_mps=np.r_[tr.velocity_xy, 0.0],
+            num_points=tr.num_points,
+            existence_probability=float(min(1.0, tr.hits / (tr.hits + 1.0 + 2.0 * tr.misses))),
+            orientation_source=tr.orientation_source,
+            position_covariance=cov,
+        )
