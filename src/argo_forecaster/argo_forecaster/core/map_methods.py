@@ -1,0 +1,239 @@
+"""The paper's map-prior nearest-neighbour baselines: ``nn_map_prior_mg`` and ``nn_map_prior_1g``.
+
+Training (once, cached on disk): for every training sequence, the *oracle* centerline is the
+candidate centerline of the full 5 s trajectory (``map.get_candidate_centerlines_for_traj``)
+that the trajectory follows best (least mean |offset|). The trajectory is expressed in that
+centerline's curvilinear frame (a = arc length, o = signed offset, left +; the map server's
+``to_curvilinear``). The 40-d feature of the observed part is ``(a_t - a_last, o_t)`` for the 20
+observed steps (arc length relative to the last observation, absolute lateral offset); the answer
+is the future's ``(a_t - a_last, o_t - o_last)``.
+
+Query: the map's candidate centerlines of the *observed* trajectory, each a prior; the agent's
+observed points in each candidate's frame form a query of the same 40-d index; each neighbour's
+future is re-applied from the agent's last (a, o) and mapped back to the city frame along that
+candidate (``from_curvilinear``).
+
+- ``nn_map_prior_1g`` (1-G, n-C): one guess (the nearest neighbour) along each of n = K
+  candidates.
+- ``nn_map_prior_mg`` (m-G, n-C): m = ceil(K / n) guesses along each of n = max(1, K // 2)
+  candidates (K = 6: 2 guesses on 3 centerlines; K = 3: 3 on 1; K = 1: 1 on 1).
+
+When the map offers fewer candidates than wanted the remaining slots take the next neighbours
+along the available ones (round robin, best-ranked centerline first), so K forecasts are always
+returned; with no candidate at all (off the map) the map-free ``nn`` answers. Probabilities
+are proportional to ``1 / (1 + rank) · 1 / (distance + 0.1 m)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import warnings
+from collections.abc import Sequence as SeqT
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from argo_common.core.typing import NDArrayFloat
+from argo_forecaster.core.features import resample_uniform
+from argo_forecaster.core.nn import DIST_EPS_M, NearestNeighbourForecaster, TrajectoryIndex
+from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
+from argo_map_server.core.curvilinear import CurvilinearFrame
+from argo_map_server.core.errors import MapError
+
+#: candidates asked of the map for the oracle of a training trajectory
+ORACLE_CANDIDATES = 6
+_CACHE_VERSION = 1
+
+
+def candidate_centerlines(map_api: Any, traj_xy: NDArrayFloat, city_name: str, n: int) -> list[NDArrayFloat]:
+    """The map's (up to ``n``) candidate centerlines (M, 2) for a trajectory, best first; an
+    unknown city or a query the map rejects gives none (the caller falls back)."""
+    try:
+        lines = map_api.get_candidate_centerlines_for_traj(
+            np.asarray(traj_xy, dtype=np.float64), max_candidates=n, city_name=city_name or None
+        )
+    except (MapError, LookupError, ValueError):
+        return []
+    out = []
+    for cl in lines[:n]:
+        pts = np.asarray(cl, dtype=np.float64)[:, :2]
+        if pts.shape[0] >= 2 and np.isfinite(pts).all() and np.ptp(pts, axis=0).max() > 0.5:
+            out.append(pts)
+    return out
+
+
+def curvilinear_features(a: NDArrayFloat, o: NDArrayFloat) -> NDArrayFloat:
+    """(40,) feature of an observed trajectory's (a, o) (see the module docstring)."""
+    return np.concatenate([a[:OBS_LEN] - a[OBS_LEN - 1], o[:OBS_LEN]])
+
+
+@dataclass
+class CurvilinearIndex:
+    """Training trajectories in their oracle centerline's frame, with a KD-tree."""
+
+    features: NDArrayFloat  # (N, 2 * OBS_LEN)
+    future_da: NDArrayFloat  # (N, PRED_LEN)
+    future_do: NDArrayFloat  # (N, PRED_LEN)
+
+    def __post_init__(self) -> None:
+        if self.features.shape[0] == 0:
+            raise ValueError("no training sequence has a candidate centerline: is it the right map?")
+        self.tree = cKDTree(self.features)
+
+    def __len__(self) -> int:
+        return self.features.shape[0]
+
+    @classmethod
+    def from_sequences(
+        cls, seqs: SeqT[Sequence], map_api: Any, cache_dir: str | Path | bool | None = None
+    ) -> CurvilinearIndex:
+        cache_path = _cache_path(seqs, map_api, cache_dir)
+        if cache_path is not None and cache_path.is_file():
+            try:
+                with np.load(cache_path, allow_pickle=False) as z:
+                    return cls(z["features"], z["future_da"], z["future_do"])
+            except (OSError, ValueError, KeyError) as exc:
+                warnings.warn(f"{cache_path}: unreadable cache ({exc}), recomputing", stacklevel=2)
+        feats, das, dos = [], [], []
+        for s in seqs:
+            full = np.concatenate([s.scene.agent.xy, s.gt_future_xy])
+            if full.shape[0] != OBS_LEN + PRED_LEN:
+                continue
+            best = _oracle_frame(map_api, full, s.scene.city_name)
+            if best is None:
+                continue
+            a, o = best
+            feats.append(curvilinear_features(a, o))
+            das.append(a[OBS_LEN:] - a[OBS_LEN - 1])
+            dos.append(o[OBS_LEN:] - o[OBS_LEN - 1])
+        index = cls(
+            np.asarray(feats, dtype=np.float64).reshape(-1, 2 * OBS_LEN),
+            np.asarray(das, dtype=np.float64).reshape(-1, PRED_LEN),
+            np.asarray(dos, dtype=np.float64).reshape(-1, PRED_LEN),
+        )
+        if cache_path is not None:
+            try:
+                cache_path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = cache_path.with_suffix(f".tmp{os.getpid()}.npz")
+                np.savez(tmp, features=index.features, future_da=index.future_da, future_do=index.future_do)
+                tmp.replace(cache_path)
+            except OSError as exc:
+                warnings.warn(f"{cache_path}: cannot write cache ({exc})", stacklevel=2)
+        return index
+
+
+def _oracle_frame(map_api: Any, full_xy: NDArrayFloat, city: str) -> tuple[NDArrayFloat, NDArrayFloat] | None:
+    """(a, o) of the whole trajectory along the candidate it follows best, or None."""
+    best: tuple[float, NDArrayFloat, NDArrayFloat] | None = None
+    for cl in candidate_centerlines(map_api, full_xy, city, ORACLE_CANDIDATES):
+        try:
+            a, o = CurvilinearFrame.from_centerline(cl).to_curvilinear(full_xy)
+        except (MapError, ValueError):
+            continue
+        if not (np.isfinite(a).all() and np.isfinite(o).all()):
+            continue
+        cost = float(np.mean(np.abs(o)))
+        if best is None or cost < best[0]:
+            best = (cost, a, o)
+    return None if best is None else (best[1], best[2])
+
+
+def _map_fingerprint(map_api: Any) -> str:
+    """Cheap identity of a map's lane geometry (cities, lane counts, a few coordinates)."""
+    fp = getattr(map_api, "fingerprint", None)
+    if isinstance(fp, str):
+        return fp
+    parts = []
+    for city in sorted(getattr(map_api, "city_names", []) or []):
+        lanes = map_api.lane_segments(city_name=city)
+        ids = sorted(lanes)
+        probe = [ids[i] for i in np.linspace(0, len(ids) - 1, min(len(ids), 16)).astype(int)] if ids else []
+        coords = [
+            np.round(np.asarray(lanes[i].centerline, dtype=np.float64)[:, :2], 3).tobytes() for i in probe
+        ]
+        parts.append(f"{city}:{len(ids)}:" + hashlib.sha1(b"".join(coords)).hexdigest())
+    return "|".join(parts) or type(map_api).__name__
+
+
+def _cache_path(seqs: SeqT[Sequence], map_api: Any, cache_dir: str | Path | bool | None) -> Path | None:
+    if cache_dir is False:
+        return None
+    from argo_forecaster.core.data import default_cache_dir
+
+    try:
+        fp = _map_fingerprint(map_api)
+    except Exception:  # a fake or remote map without lane access: no cache
+        return None
+    h = hashlib.sha1(f"curv-v{_CACHE_VERSION}|{fp}|".encode())
+    for s in seqs:
+        h.update(s.scene.seq_id.encode())
+        h.update(np.ascontiguousarray(s.scene.agent.xy).tobytes())
+        h.update(np.ascontiguousarray(s.gt_future_xy).tobytes())
+    root = default_cache_dir() if cache_dir in (None, True) else Path(str(cache_dir))
+    return root / f"curvilinear_{h.hexdigest()[:20]}.npz"
+
+
+class MapPriorNearestNeighbourForecaster:
+    """``nn_map_prior_1g`` / ``nn_map_prior_mg`` (see the module docstring)."""
+
+    def __init__(
+        self,
+        index: CurvilinearIndex,
+        map_api: Any,
+        fallback_index: TrajectoryIndex,
+        guesses: str = "one",
+    ) -> None:
+        if guesses not in ("one", "multi"):
+            raise ValueError(f"guesses must be 'one' or 'multi', got {guesses!r}")
+        self.index = index
+        self.map_api = map_api
+        self.fallback = NearestNeighbourForecaster(fallback_index)
+        self.guesses = guesses
+        self.name = "nn_map_prior_1g" if guesses == "one" else "nn_map_prior_mg"
+
+    def n_centerlines(self, k: int) -> int:
+        return k if self.guesses == "one" else max(1, k // 2)
+
+    def predict(self, scene: ObservedScene, k: int) -> Forecast:
+        obs = scene.agent.xy
+        if obs.shape[0] != OBS_LEN:
+            obs = resample_uniform(scene.agent.timestamps_s, obs, OBS_LEN)
+        lines = candidate_centerlines(self.map_api, obs, scene.city_name, self.n_centerlines(k))
+        frames = []
+        for cl in lines:
+            try:
+                frame = CurvilinearFrame.from_centerline(cl)
+            except ValueError:
+                continue
+            a, o = frame.to_curvilinear(obs)
+            if np.isfinite(a).all() and np.isfinite(o).all():
+                frames.append((frame, a, o))
+        if not frames:
+            return self.fallback.predict(scene, k)
+        m = math.ceil(k / len(frames))  # 1 for 1-G with enough candidates
+        m = min(m, len(self.index))
+        trajs, weights, slots = [], [], []
+        for rank, (frame, a, o) in enumerate(frames):
+            dist, idx = self.index.tree.query(curvilinear_features(a, o), k=m)
+            dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
+            fa = a[-1] + self.index.future_da[idx]  # (m, PRED_LEN)
+            fo = o[-1] + self.index.future_do[idx]
+            xy = frame.from_curvilinear(fa.reshape(-1), fo.reshape(-1)).reshape(len(idx), PRED_LEN, 2)
+            for j in range(len(idx)):
+                trajs.append(xy[j])
+                weights.append(1.0 / (1.0 + rank) / (dist[j] + DIST_EPS_M))
+                slots.append((j, rank))  # round robin: every centerline's j-th guess before any (j+1)-th
+        keep = sorted(range(len(slots)), key=lambda i: slots[i])[:k]
+        w = np.asarray([weights[i] for i in keep])
+        return Forecast(np.stack([trajs[i] for i in keep]), w / w.sum())
+
+
+__all__ = [
+    "CurvilinearIndex", "MapPriorNearestNeighbourForecaster", "candidate_centerlines",
+    "curvilinear_features",
+]  # fmt: skip
