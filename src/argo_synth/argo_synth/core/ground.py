@@ -1,0 +1,161 @@
+"""Ground surface for ray casting: a height grid (bilinear) resampled once from the map, or a plane.
+
+The map's ground-height raster (AV2: 0.3 m, float16, NaN off the mapped area) is sampled once per
+scenario onto a regular grid covering every sweep's range; cells the map does not know take the
+nearest known height, so rays leaving the mapped area still meet a continuous ground. Without any
+height the ground is the plane ``z = plane_z_m``. A driveable-area mask on the same grid gives the
+surface type of each ground return (asphalt vs kerb/grass) for the intensity model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from argo_common.core.typing import NDArrayBool, NDArrayFloat
+
+HeightFn = Callable[[NDArrayFloat], NDArrayFloat]
+MaskFn = Callable[[NDArrayFloat], NDArrayBool]
+
+
+@dataclass(frozen=True)
+class GroundModel:
+    """Heights ``z[row, col]`` at city ``(x0 + col * res, y0 + row * res)``."""
+
+    origin_xy_m: NDArrayFloat  # (2,) city xy of cell (0, 0)
+    resolution_m: float
+    heights_m: NDArrayFloat = field(repr=False)  # (H, W) float32, finite
+    driveable: NDArrayBool = field(repr=False)  # (H, W) bool
+    has_map_heights: bool = True  # False when the heights are a fallback plane
+
+    @classmethod
+    def plane(cls, bounds_xy_m: NDArrayFloat, z_m: float = 0.0, resolution_m: float = 1.0) -> GroundModel:
+        lo = np.floor(np.asarray(bounds_xy_m, dtype=np.float64)[0])
+        return cls(lo, resolution_m, np.full((2, 2), z_m, np.float32), np.zeros((2, 2), bool), False)
+
+    @classmethod
+    def from_map(
+        cls,
+        height_fn: HeightFn,
+        bounds_xy_m: NDArrayFloat,
+        resolution_m: float = 0.5,
+        driveable_fn: MaskFn | None = None,
+        fallback_z_m: float = 0.0,
+    ) -> GroundModel:
+        """Sample ``height_fn`` (N,2)->(N,) (NaN unknown) over ``bounds`` ((2,2): min xy, max xy)."""
+        b = np.asarray(bounds_xy_m, dtype=np.float64)
+        lo = np.floor(b[0] / resolution_m) * resolution_m
+        n_x = int(np.ceil((b[1, 0] - lo[0]) / resolution_m)) + 2
+        n_y = int(np.ceil((b[1, 1] - lo[1]) / resolution_m)) + 2
+        xs = lo[0] + resolution_m * np.arange(n_x)
+        ys = lo[1] + resolution_m * np.arange(n_y)
+        gx, gy = np.meshgrid(xs, ys)
+        xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        h = np.asarray(height_fn(xy), dtype=np.float64).reshape(n_y, n_x)
+        known = np.isfinite(h)
+        drive = (
+            np.asarray(driveable_fn(xy), dtype=bool).reshape(n_y, n_x)
+            if driveable_fn is not None
+            else np.zeros((n_y, n_x), bool)
+        )
+        if not known.any():
+            return cls(lo, resolution_m, np.full((n_y, n_x), fallback_z_m, np.float32), drive, False)
+        if not known.all():
+            _, (ri, ci) = ndimage.distance_transform_edt(~known, return_indices=True)
+            h = h[ri, ci]
+        return cls(lo, resolution_m, h.astype(np.float32), drive, True)
+
+    def _cell(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+        u = (xy[..., 0] - self.origin_xy_m[0]) / self.resolution_m
+        v = (xy[..., 1] - self.origin_xy_m[1]) / self.resolution_m
+        n_y, n_x = self.heights_m.shape
+        return np.clip(u, 0.0, n_x - 1.000001), np.clip(v, 0.0, n_y - 1.000001)
+
+    def height_at(self, xy: NDArrayFloat) -> NDArrayFloat:
+        """Bilinear height at city xy (..., 2); clamps outside the grid."""
+        xy = np.asarray(xy, dtype=np.float64)
+        n_y, n_x = self.heights_m.shape
+        inv = 1.0 / self.resolution_m
+        u = np.clip((xy[..., 0] - self.origin_xy_m[0]) * inv, 0.0, n_x - 1.001).astype(np.float32)
+        v = np.clip((xy[..., 1] - self.origin_xy_m[1]) * inv, 0.0, n_y - 1.001).astype(np.float32)
+        c0 = u.astype(np.intp)
+        r0 = v.astype(np.intp)
+        fu = u - c0
+        fv = v - r0
+        flat = self.heights_m.ravel()
+        i00 = r0 * n_x + c0
+        z00 = flat[i00]
+        z01 = flat[i00 + 1]
+        z10 = flat[i00 + n_x]
+        z11 = flat[i00 + n_x + 1]
+        top = z00 + (z01 - z00) * fu
+        bot = z10 + (z11 - z10) * fu
+        return np.asarray(top + (bot - top) * fv, dtype=np.float64)
+
+    def driveable_at(self, xy: NDArrayFloat) -> NDArrayBool:
+        u, v = self._cell(np.asarray(xy, dtype=np.float64))
+        n_y, n_x = self.driveable.shape
+        c = np.clip(np.rint(u).astype(np.int64), 0, n_x - 1)
+        r = np.clip(np.rint(v).astype(np.int64), 0, n_y - 1)
+        return np.asarray(self.driveable[r, c], dtype=bool)
+
+    def intersect(
+        self,
+        origin_m: NDArrayFloat,
+        directions: NDArrayFloat,
+        max_range_m: float,
+        num_refine: int = 3,
+    ) -> NDArrayFloat:
+        """Range along each ray (city frame, unit ``directions`` (N,3)) to the ground; inf if none.
+
+        The crossing is bracketed by samples around the range at which the ray meets the level
+        plane under the sensor (scaled by fixed factors, so gentle slopes either way are found),
+        then refined by regula falsi on the bilinear height.
+        """
+        o = np.asarray(origin_m, dtype=np.float64).reshape(3)
+        d = np.asarray(directions, dtype=np.float64)
+        out = np.full(d.shape[0], np.inf)
+        if not self.has_map_heights and np.ptp(self.heights_m) == 0.0:
+            dz = d[:, 2]
+            down = dz < -1e-9
+            t = (float(self.heights_m.flat[0]) - o[2]) / np.where(down, dz, -1.0)
+            ok = down & (t > 0.0) & (t <= max_range_m)
+            out[ok] = t[ok]
+            return out
+        h0 = float(self.height_at(o[None, :2])[0])
+        if o[2] <= h0:
+            return out
+        idx = np.flatnonzero(d[:, 2] < -1e-6)
+        if idx.size == 0:
+            return out
+        dd = d[idx]
+        t_plane = (h0 - o[2]) / dd[:, 2]
+        factors = np.array([0.55, 0.8, 1.0, 1.25, 1.7, 2.6, 5.0])
+        ts = np.minimum(t_plane[:, None] * factors[None, :], max_range_m)  # (N, K)
+        ts = np.concatenate([ts, np.full((idx.size, 1), max_range_m)], axis=1)
+        pts = o[None, None, :2] + ts[:, :, None] * dd[:, None, :2]
+        f = o[2] + ts * dd[:, 2:3] - self.height_at(pts)
+        below = f <= 0.0
+        first = np.argmax(below, axis=1)
+        ok = below[np.arange(idx.size), first]
+        sel = np.flatnonzero(ok)
+        k = first[sel]
+        b, fb = ts[sel, k], f[sel, k]
+        prev = np.maximum(k - 1, 0)
+        a = np.where(k > 0, ts[sel, prev], 0.0)
+        fa = np.where(k > 0, f[sel, prev], o[2] - h0)
+        sub = dd[sel]
+        for _ in range(num_refine):
+            t = a - fa * (b - a) / np.where(fb - fa == 0.0, -1e-12, fb - fa)
+            ft = o[2] + t * sub[:, 2] - self.height_at(o[None, :2] + t[:, None] * sub[:, :2])
+            above = ft > 0.0
+            a = np.where(above, t, a)
+            fa = np.where(above, ft, fa)
+            b = np.where(above, b, t)
+            fb = np.where(above, fb, ft)
+        t = a - fa * (b - a) / np.where(fb - fa == 0.0, -1e-12, fb - fa)
+        out[idx[sel]] = t
+        return out

@@ -1,0 +1,224 @@
+"""Rays × oriented cuboids: culled candidate pairs, slab test, nearest hit per ray.
+
+Every box is first reduced to the azimuth interval and the beams it can subtend from a sensor
+(conservative bounds from its corners and its footprint distance), so only (ray, box) pairs that
+can intersect are tested; the slab test then runs on all pairs at once, in blocks of boxes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from argo_common.core.typing import NDArrayFloat, NDArrayInt
+from argo_synth.core.sensor import RayBundle
+
+_CORNER_SIGNS = np.array(
+    [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64
+)
+
+
+@dataclass(frozen=True)
+class Cuboids:
+    """N oriented boxes in one frame: centre, rotation (box -> frame), full size (l, w, h)."""
+
+    centers_m: NDArrayFloat = field(repr=False)  # (N, 3)
+    rotations: NDArrayFloat = field(repr=False)  # (N, 3, 3)
+    sizes_m: NDArrayFloat = field(repr=False)  # (N, 3)
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.centers_m, dtype=np.float64).reshape(-1, 3)
+        r = np.asarray(self.rotations, dtype=np.float64).reshape(-1, 3, 3)
+        s = np.asarray(self.sizes_m, dtype=np.float64).reshape(-1, 3)
+        if not (c.shape[0] == r.shape[0] == s.shape[0]):
+            raise ValueError(f"Cuboids: {c.shape[0]} centres, {r.shape[0]} rotations, {s.shape[0]} sizes")
+        if np.any(s <= 0.0) or not np.all(np.isfinite(c)):
+            raise ValueError("Cuboids: sizes must be > 0 and centres finite")
+        object.__setattr__(self, "centers_m", c)
+        object.__setattr__(self, "rotations", r)
+        object.__setattr__(self, "sizes_m", s)
+
+    @classmethod
+    def empty(cls) -> Cuboids:
+        return cls(np.zeros((0, 3)), np.zeros((0, 3, 3)), np.ones((0, 3)))
+
+    @classmethod
+    def from_yaw(cls, centers_m: NDArrayFloat, yaw_rad: NDArrayFloat, sizes_m: NDArrayFloat) -> Cuboids:
+        yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.zeros((yaw.size, 3, 3))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
+        return cls(centers_m, rot, sizes_m)
+
+    def __len__(self) -> int:
+        return int(self.centers_m.shape[0])
+
+    def concat(self, other: Cuboids) -> Cuboids:
+        return Cuboids(
+            np.concatenate([self.centers_m, other.centers_m]),
+            np.concatenate([self.rotations, other.rotations]),
+            np.concatenate([self.sizes_m, other.sizes_m]),
+        )
+
+    def subset(self, index: NDArrayInt) -> Cuboids:
+        return Cuboids(self.centers_m[index], self.rotations[index], self.sizes_m[index])
+
+    def transformed(self, rotation: NDArrayFloat, translation: NDArrayFloat) -> Cuboids:
+        """The same boxes in another frame: ``p' = rotation @ p + translation``."""
+        r = np.asarray(rotation, dtype=np.float64)
+        return Cuboids(
+            self.centers_m @ r.T + np.asarray(translation, dtype=np.float64),
+            np.einsum("ij,njk->nik", r, self.rotations),
+            self.sizes_m,
+        )
+
+    def corners(self) -> NDArrayFloat:
+        """(N, 8, 3) corners in the frame."""
+        local = _CORNER_SIGNS[None, :, :] * (0.5 * self.sizes_m)[:, None, :]
+        return np.einsum("nij,nkj->nki", self.rotations, local) + self.centers_m[:, None, :]
+
+    def contains(self, points: NDArrayFloat, margin_m: float = 0.0) -> NDArrayFloat:
+        """(P, N) bool: point p inside box n (grown by ``margin_m``)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        local = np.einsum("nji,pnj->pni", self.rotations, p[:, None, :] - self.centers_m[None])
+        return np.all(np.abs(local) <= 0.5 * self.sizes_m[None] + margin_m, axis=-1)
+
+
+@dataclass(frozen=True)
+class BoxHits:
+    """Nearest box hit of each ray (``box == -1``: no box)."""
+
+    range_m: NDArrayFloat  # (R,) inf where no hit
+    box: NDArrayInt  # (R,)
+    cos_incidence: NDArrayFloat  # (R,) |cos| between the ray and the face normal (0 where no hit)
+
+
+def _candidate_pairs(
+    rays: RayBundle, lidar: int, boxes: Cuboids, min_range_m: float, max_range_m: float
+) -> tuple[NDArrayInt, NDArrayInt]:
+    """(ray index, box index) of every pair that may intersect, for one LiDAR."""
+    n_a = rays.config.azimuth_steps
+    n_b = rays.config.num_beams
+    step = 2.0 * np.pi / n_a
+    o = rays.origins_m[lidar]
+    corners = boxes.corners() - o  # (N, 8, 3)
+    center = boxes.centers_m - o
+    # Horizontal distance from the sensor to the box footprint (0 when the sensor is above/inside it).
+    local = np.einsum("nji,nj->ni", boxes.rotations, -center)  # sensor in box coordinates
+    excess = np.maximum(np.abs(local) - 0.5 * boxes.sizes_m, 0.0)
+    d_min = np.hypot(excess[:, 0], excess[:, 1])
+    d_max = np.max(np.hypot(corners[..., 0], corners[..., 1]), axis=1)
+    z_lo = corners[..., 2].min(axis=1)
+    z_hi = corners[..., 2].max(axis=1)
+    dist3_min = np.sqrt(d_min**2 + np.maximum(np.maximum(z_lo, -z_hi), 0.0) ** 2)
+    keep = (dist3_min <= max_range_m) & (d_max + np.abs(z_hi) + np.abs(z_lo) >= min_range_m)
+    inside = d_min <= 1e-6
+    # Azimuth interval about the centre direction (corners span < 180° when the sensor is outside).
+    az_c = np.arctan2(center[:, 1], center[:, 0])
+    rel = np.arctan2(corners[..., 1], corners[..., 0]) - az_c[:, None]
+    rel = (rel + np.pi) % (2.0 * np.pi) - np.pi
+    az_lo = az_c + rel.min(axis=1)
+    az_hi = az_c + rel.max(axis=1)
+    j0 = np.floor((az_lo - rays.azimuth0_rad[lidar]) / step).astype(np.int64) - 1
+    j1 = np.ceil((az_hi - rays.azimuth0_rad[lidar]) / step).astype(np.int64) + 1
+    n_az = np.where(inside, n_a, np.minimum(j1 - j0 + 1, n_a))
+    j0 = np.where(inside, 0, j0)
+    # Elevation interval: steepest up/down sight lines over the box.
+    d_near = np.maximum(d_min, 1e-3)
+    el_hi = np.where(z_hi >= 0.0, np.arctan2(z_hi, d_near), np.arctan2(z_hi, d_max))
+    el_lo = np.where(z_lo <= 0.0, np.arctan2(z_lo, d_near), np.arctan2(z_lo, d_max))
+    elev = rays.elevations_rad[lidar]
+    order = np.argsort(elev, kind="stable")
+    el_sorted = elev[order]
+    pad = 1e-4
+    b0 = np.searchsorted(el_sorted, el_lo - pad, side="left")
+    b1 = np.searchsorted(el_sorted, el_hi + pad, side="right")
+    n_beam = np.where(keep, np.maximum(b1 - b0, 0), 0)
+    counts = n_beam * n_az
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    box = np.repeat(np.arange(len(boxes)), counts)
+    start = np.repeat(np.cumsum(counts) - counts, counts)
+    k = np.arange(total) - start
+    na_b = n_az[box]
+    beam = order[b0[box] + k // na_b]
+    az = (j0[box] + k % na_b) % n_a
+    ray = (lidar * n_b + beam) * n_a + az
+    return ray, box
+
+
+def cast_boxes(
+    rays: RayBundle,
+    boxes: Cuboids,
+    min_range_m: float,
+    max_range_m: float,
+    range_limit_m: NDArrayFloat | None = None,
+    block_pairs: int = 25_000,
+) -> BoxHits:
+    """Nearest intersection of every ray with the boxes (egovehicle frame, true occlusion).
+
+    ``range_limit_m`` (R,) is a range already known to be hit by something else (the ground): a
+    box only counts where it is nearer. Boxes are visited nearest first and, block by block, pairs
+    whose box lies beyond the ray's current nearest hit are dropped before the slab test.
+    """
+    n = rays.num_rays
+    best_t = np.full(n, np.inf) if range_limit_m is None else np.array(range_limit_m, dtype=np.float64)
+    best_box = np.full(n, -1, np.int64)
+    best_cos = np.zeros(n)
+    if len(boxes) == 0:
+        return BoxHits(np.full(n, np.inf), best_box, best_cos)
+    half = (0.5 * boxes.sizes_m).astype(np.float32)
+    rt = np.transpose(boxes.rotations, (0, 2, 1))  # frame -> box
+    rt32 = rt.astype(np.float32).reshape(-1, 9)
+    dirs32 = rays.directions.astype(np.float32)
+    for lidar in range(rays.origins_m.shape[0]):
+        o = rays.origins_m[lidar]
+        # Lower bound of the range to each box (distance from the sensor to the box's bounding sphere).
+        dist_lo = np.linalg.norm(boxes.centers_m - o, axis=1) - np.linalg.norm(0.5 * boxes.sizes_m, axis=1)
+        order = np.argsort(dist_lo, kind="stable")
+        ray_all, box_sorted = _candidate_pairs(rays, lidar, boxes.subset(order), min_range_m, max_range_m)
+        box_all = order[box_sorted]
+        o_local = np.einsum("nij,nj->ni", rt, o[None, :] - boxes.centers_m).astype(np.float32)
+        for s in range(0, ray_all.size, block_pairs):
+            ray, box = ray_all[s : s + block_pairs], box_all[s : s + block_pairs]
+            live = best_t[ray] > dist_lo[box]
+            ray, box = ray[live], box[live]
+            if ray.size == 0:
+                continue
+            dr = dirs32[ray]
+            m = rt32[box]
+            t_near = np.full(ray.size, -np.inf, np.float32)
+            t_far = np.full(ray.size, np.inf, np.float32)
+            axis = np.zeros(ray.size, np.int8)
+            d_axis = np.zeros(ray.size, np.float32)
+            for a in range(3):
+                # Ray direction and origin along box axis a; the slab |x_a| <= half_a.
+                da = m[:, 3 * a] * dr[:, 0] + m[:, 3 * a + 1] * dr[:, 1] + m[:, 3 * a + 2] * dr[:, 2]
+                da = np.where(np.abs(da) < 1e-12, np.float32(1e-12), da)
+                inv = np.float32(1.0) / da
+                oa = o_local[box, a]
+                ha = half[box, a]
+                t1 = (-ha - oa) * inv
+                t2 = (ha - oa) * inv
+                lo = np.minimum(t1, t2)
+                better = lo > t_near
+                t_near = np.where(better, lo, t_near)
+                axis = np.where(better, np.int8(a), axis)
+                d_axis = np.where(better, da, d_axis)
+                t_far = np.minimum(t_far, np.maximum(t1, t2))
+            hit = (t_near <= t_far) & (t_near >= min_range_m) & (t_near <= max_range_m)
+            hit &= t_near < best_t[ray]
+            if not hit.any():
+                continue
+            ray, box, t = ray[hit], box[hit], t_near[hit].astype(np.float64)
+            cos = np.abs(d_axis[hit]).astype(np.float64)
+            # Several boxes may hit one ray in this block: keep the nearest (sort by ray, then range).
+            srt = np.lexsort((t, ray))
+            ray, box, t, cos = ray[srt], box[srt], t[srt], cos[srt]
+            first = np.ones(ray.size, bool)
+            first[1:] = ray[1:] != ray[:-1]
+            ray, box, t, cos = ray[first], box[first], t[first], cos[first]
+            best_t[ray], best_box[ray], best_cos[ray] = t, box, cos
+    return BoxHits(np.where(best_box >= 0, best_t, np.inf), best_box, best_cos)
