@@ -1,0 +1,397 @@
+"""Core frames -> serialized ROS 2 messages, shared by ``log_player_node`` and ``argo-log2bag``.
+
+Messages are built as rosbags typestore dataclasses and serialized to CDR by rosbags
+(``Stores.ROS2_JAZZY`` plus the ``argo_msgs`` definitions). The node publishes those exact bytes
+(``Publisher.publish(bytes)``) and the bag stores them, so a bag holds what the node sends.
+rosbags' serializer is Python code, so it runs on the reader thread without holding the GIL for
+long stretches (rclpy's C conversion of a 160-marker array holds it for ~12 ms), which keeps the
+publisher thread on schedule. The field mapping of ``TrackedObject`` mirrors
+``argo_common.ros.conversions.object_state_to_msg`` byte for byte (a test checks it).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from argo_common.core.classes import autoware_label, to_av1_class
+from argo_common.core.objects import ObjectState
+from argo_common.core.se3 import SE3
+from argo_common.ros.conversions import track_uuid
+from argo_log_player.core.calibration import CameraCalibration, LogCalibration
+from argo_log_player.core.errors import LogPlayerError
+from argo_log_player.core.logs import LogReader
+from argo_log_player.core.replay import CAMERA, LABELS, LIDAR, POSE, Frame, StreamSelection
+
+ARGO_MSGS = (
+    "ObjectClassification", "TrackedObject", "TrackedObjectArray", "PredictedTrajectory",
+    "ObjectForecast", "ForecastArray", "LaneSegment", "Centerline",
+)  # fmt: skip
+
+
+def _argo_msgs_dirs() -> list[Path]:
+    """Where the argo_msgs .msg files are: the ament index, this prefix's share/, the source tree."""
+    dirs = [
+        Path(p) / "share" / "argo_msgs" / "msg"
+        for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+        if p
+    ]
+    dirs.append(Path(sys.prefix) / "share" / "argo_msgs" / "msg")
+    dirs.append(Path(__file__).resolve().parents[2] / "argo_msgs" / "msg")
+    return dirs
+
+
+@functools.cache
+def typestore() -> Typestore:
+    """ROS 2 Jazzy types plus argo_msgs (from their .msg files)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for d in _argo_msgs_dirs():
+        if (d / "TrackedObjectArray.msg").is_file():
+            types: dict[str, Any] = {}
+            for name in ARGO_MSGS:
+                f = d / f"{name}.msg"
+                if f.is_file():
+                    types.update(get_types_from_msg(f.read_text(), f"argo_msgs/msg/{name}"))
+            store.register(types)
+            return store
+    raise LogPlayerError(
+        f"argo_msgs .msg files not found (looked in {', '.join(map(str, _argo_msgs_dirs()))})"
+    )
+
+
+def serialize(msg: Any) -> bytes:
+    return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
+
+
+def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
+    return typestore().deserialize_cdr(data, msgtype)
+
+
+# --- names, QoS --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Frames:
+    map_frame: str = "map"
+    base_frame: str = "base_link"
+
+
+@dataclass(frozen=True)
+class TopicNames:
+    """Topic names under a configurable prefix (default ``/argo``); /tf, /tf_static, /clock are global."""
+
+    prefix: str = "/argo"
+    tf: str = "/tf"
+    tf_static: str = "/tf_static"
+    clock: str = "/clock"
+
+    def _p(self, rest: str) -> str:
+        p = self.prefix.strip("/")
+        return f"/{p}/{rest}" if p else f"/{rest}"
+
+    @property
+    def lidar(self) -> str:
+        return self._p("lidar/points")
+
+    def camera_image(self, camera: str) -> str:
+        return self._p(f"camera/{camera}/image_raw/compressed")
+
+    def camera_info(self, camera: str) -> str:
+        return self._p(f"camera/{camera}/camera_info")
+
+    @property
+    def gt_objects(self) -> str:
+        return self._p("ground_truth/objects")
+
+    @property
+    def gt_markers(self) -> str:
+        return self._p("ground_truth/markers")
+
+
+# QoS kinds; the node maps them to argo_common.ros.qos profiles, log2bag to the bag's offered QoS.
+QOS_SENSOR, QOS_TF, QOS_TF_STATIC, QOS_RELIABLE, QOS_CLOCK = "sensor", "tf", "tf_static", "reliable", "clock"
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    topic: str
+    msgtype: str  # e.g. "sensor_msgs/msg/PointCloud2"
+    qos: str
+
+
+def topic_specs(
+    log: LogReader, selection: StreamSelection, names: TopicNames, publish_clock: bool
+) -> list[TopicSpec]:
+    """Every topic a replay of ``selection`` publishes, with its type and QoS kind."""
+    specs: list[TopicSpec] = []
+    if selection.lidar:
+        specs.append(TopicSpec(names.lidar, "sensor_msgs/msg/PointCloud2", QOS_SENSOR))
+    for cam in selection.cameras:
+        specs.append(TopicSpec(names.camera_image(cam), "sensor_msgs/msg/CompressedImage", QOS_SENSOR))
+        if cam in log.calibration.cameras:
+            specs.append(TopicSpec(names.camera_info(cam), "sensor_msgs/msg/CameraInfo", QOS_SENSOR))
+    if selection.poses:
+        specs.append(TopicSpec(names.tf, "tf2_msgs/msg/TFMessage", QOS_TF))
+    if log.calibration.cameras or log.calibration.lidars:
+        specs.append(TopicSpec(names.tf_static, "tf2_msgs/msg/TFMessage", QOS_TF_STATIC))
+    if selection.labels:
+        specs.append(TopicSpec(names.gt_objects, "argo_msgs/msg/TrackedObjectArray", QOS_RELIABLE))
+        specs.append(TopicSpec(names.gt_markers, "visualization_msgs/msg/MarkerArray", QOS_RELIABLE))
+    if publish_clock:
+        specs.append(TopicSpec(names.clock, "rosgraph_msgs/msg/Clock", QOS_CLOCK))
+    return specs
+
+
+# --- message builders (rosbags dataclasses) ------------------------------------------------------
+def _t(name: str) -> Any:
+    return typestore().types[name]
+
+
+def stamp(timestamp_ns: int) -> Any:
+    ns = int(timestamp_ns)
+    return _t("builtin_interfaces/msg/Time")(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def header(timestamp_ns: int, frame_id: str) -> Any:
+    return _t("std_msgs/msg/Header")(stamp=stamp(timestamp_ns), frame_id=frame_id)
+
+
+_PF = {"i1": 1, "u1": 2, "i2": 3, "u2": 4, "i4": 5, "u4": 6, "f4": 7, "f8": 8}  # sensor_msgs/PointField
+
+
+def cloud_msg(points: np.ndarray, timestamp_ns: int, frame_id: str) -> Any:
+    """A structured array -> PointCloud2 with the array's own byte layout (one copy at serialization)."""
+    if points.dtype.names is None:
+        raise ValueError("cloud_msg needs a structured array")
+    arr = np.ascontiguousarray(points)
+    PointField = _t("sensor_msgs/msg/PointField")
+    fields = []
+    for name in arr.dtype.names:
+        dt, offset = arr.dtype.fields[name][:2]
+        fields.append(
+            PointField(name=name, offset=int(offset), datatype=_PF[f"{dt.kind}{dt.itemsize}"], count=1)
+        )
+    n = int(arr.shape[0])
+    return _t("sensor_msgs/msg/PointCloud2")(
+        header=header(timestamp_ns, frame_id),
+        height=1,
+        width=n,
+        fields=fields,
+        is_bigendian=False,
+        point_step=int(arr.dtype.itemsize),
+        row_step=int(arr.dtype.itemsize) * n,
+        data=arr.view(np.uint8).reshape(-1),
+        is_dense=True,
+    )
+
+
+def image_msg(jpeg: bytes, timestamp_ns: int, frame_id: str) -> Any:
+    """JPEG bytes passed through (no decode)."""
+    return _t("sensor_msgs/msg/CompressedImage")(
+        header=header(timestamp_ns, frame_id), format="jpeg", data=np.frombuffer(jpeg, dtype=np.uint8)
+    )
+
+
+def camera_info_msg(calib: CameraCalibration, timestamp_ns: int) -> Any:
+    """CameraInfo in ``<name>_optical``: K, plumb_bob D = [k1, k2, 0, 0, k3], R = I, P = [K | 0]."""
+    roi = _t("sensor_msgs/msg/RegionOfInterest")(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    return _t("sensor_msgs/msg/CameraInfo")(
+        header=header(timestamp_ns, calib.optical_frame),
+        height=int(calib.height_px),
+        width=int(calib.width_px),
+        distortion_model="plumb_bob",
+        d=calib.distortion_plumb_bob.astype(np.float64),
+        k=calib.K.reshape(9).astype(np.float64),
+        r=np.eye(3).reshape(9),
+        p=calib.P.reshape(12).astype(np.float64),
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+    )
+
+
+def _vec3(v: Any) -> Any:
+    return _t("geometry_msgs/msg/Vector3")(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _point(v: Any) -> Any:
+    return _t("geometry_msgs/msg/Point")(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _quat(q_xyzw: Any) -> Any:
+    return _t("geometry_msgs/msg/Quaternion")(
+        x=float(q_xyzw[0]), y=float(q_xyzw[1]), z=float(q_xyzw[2]), w=float(q_xyzw[3])
+    )
+
+
+def _yaw_quat(yaw_rad: float) -> Any:
+    return _quat((0.0, 0.0, np.sin(yaw_rad / 2.0), np.cos(yaw_rad / 2.0)))
+
+
+def transform_stamped(t: SE3, parent: str, child: str, timestamp_ns: int) -> Any:
+    return _t("geometry_msgs/msg/TransformStamped")(
+        header=header(timestamp_ns, parent),
+        child_frame_id=child,
+        transform=_t("geometry_msgs/msg/Transform")(
+            translation=_vec3(t.translation), rotation=_quat(t.quat_xyzw)
+        ),
+    )
+
+
+def tf_message(transforms: list[Any]) -> Any:
+    return _t("tf2_msgs/msg/TFMessage")(transforms=transforms)
+
+
+def static_tf_msg(calibration: LogCalibration, timestamp_ns: int, frames: Frames = Frames()) -> Any:
+    """``base_link`` -> every camera optical frame and every LiDAR."""
+    transforms = [
+        transform_stamped(c.egovehicle_SE3_camera, frames.base_frame, c.optical_frame, timestamp_ns)
+        for c in calibration.cameras.values()
+    ]
+    transforms += [
+        transform_stamped(t, frames.base_frame, name, timestamp_ns) for name, t in calibration.lidars.items()
+    ]
+    return tf_message(transforms)
+
+
+def pose_tf_msg(city_SE3_egovehicle: SE3, timestamp_ns: int, frames: Frames = Frames()) -> Any:
+    return tf_message(
+        [transform_stamped(city_SE3_egovehicle, frames.map_frame, frames.base_frame, timestamp_ns)]
+    )
+
+
+def clock_msg(timestamp_ns: int) -> Any:
+    return _t("rosgraph_msgs/msg/Clock")(clock=stamp(timestamp_ns))
+
+
+def _track_uuid(track_id: str) -> np.ndarray:
+    return np.frombuffer(track_uuid(track_id), dtype=np.uint8).copy()
+
+
+def tracked_object(obj: ObjectState) -> Any:
+    """argo_msgs/TrackedObject, field for field as argo_common.ros.conversions.object_state_to_msg."""
+    av1 = to_av1_class(obj.label_class)
+    cov = (
+        np.zeros(36)
+        if obj.position_covariance is None
+        else np.asarray(obj.position_covariance, dtype=np.float64).reshape(36)
+    )
+    pose = _t("geometry_msgs/msg/Pose")(position=_point(obj.center_m), orientation=_yaw_quat(obj.yaw_rad))
+    twist = _t("geometry_msgs/msg/Twist")(linear=_vec3(obj.velocity_mps), angular=_vec3((0.0, 0.0, 0.0)))
+    return _t("argo_msgs/msg/TrackedObject")(
+        object_id=_t("unique_identifier_msgs/msg/UUID")(uuid=_track_uuid(obj.track_id)),
+        track_id=obj.track_id,
+        existence_probability=float(obj.existence_probability),
+        classification=[
+            _t("argo_msgs/msg/ObjectClassification")(
+                label=autoware_label(av1), argoverse_class=av1, probability=1.0
+            )
+        ],
+        pose=_t("geometry_msgs/msg/PoseWithCovariance")(pose=pose, covariance=cov),
+        twist=_t("geometry_msgs/msg/TwistWithCovariance")(twist=twist, covariance=np.zeros(36)),
+        dimensions=_vec3(obj.size_m),
+        num_points=int(obj.num_points),
+        orientation_source=int(obj.orientation_source),
+    )
+
+
+def tracked_objects_msg(objects: list[ObjectState], timestamp_ns: int, frame_id: str) -> Any:
+    return _t("argo_msgs/msg/TrackedObjectArray")(
+        header=header(timestamp_ns, frame_id), objects=[tracked_object(o) for o in objects]
+    )
+
+
+_CLASS_RGB: dict[str, tuple[float, float, float]] = {
+    "VEHICLE": (0.1, 0.5, 1.0), "LARGE_VEHICLE": (0.0, 0.2, 0.8), "BUS": (0.5, 0.0, 0.9),
+    "TRAILER": (0.3, 0.3, 0.7), "EMERGENCY_VEHICLE": (1.0, 0.0, 0.0), "PEDESTRIAN": (1.0, 0.6, 0.0),
+    "STROLLER": (1.0, 0.8, 0.3), "BICYCLE": (0.0, 0.8, 0.3), "BICYCLIST": (0.0, 0.9, 0.0),
+    "MOTORCYCLE": (0.6, 0.9, 0.0), "MOTORCYCLIST": (0.5, 1.0, 0.2), "MOPED": (0.4, 0.8, 0.4),
+    "ON_ROAD_OBSTACLE": (0.6, 0.6, 0.6), "ANIMAL": (0.8, 0.4, 0.2), "OTHER_MOVER": (0.9, 0.9, 0.2),
+}  # fmt: skip
+
+
+def _marker(hdr: Any, ns: str, mid: int, mtype: int, action: int, **kw: Any) -> Any:
+    empty = np.zeros(0, dtype=np.uint8)
+    fields: dict[str, Any] = {
+        "pose": _t("geometry_msgs/msg/Pose")(position=_point((0, 0, 0)), orientation=_quat((0, 0, 0, 1))),
+        "scale": _vec3((0, 0, 0)),
+        "color": _t("std_msgs/msg/ColorRGBA")(r=0.0, g=0.0, b=0.0, a=0.0),
+        "text": "",
+    }
+    fields.update(kw)
+    return _t("visualization_msgs/msg/Marker")(
+        header=hdr, ns=ns, id=mid, type=mtype, action=action,
+        lifetime=_t("builtin_interfaces/msg/Duration")(sec=0, nanosec=0),
+        frame_locked=False, points=[], colors=[], texture_resource="",
+        texture=_t("sensor_msgs/msg/CompressedImage")(header=hdr, format="", data=empty),
+        uv_coordinates=[], mesh_resource="",
+        mesh_file=_t("visualization_msgs/msg/MeshFile")(filename="", data=empty),
+        mesh_use_embedded_materials=False, **fields,
+    )  # fmt: skip
+
+
+MARKER_CUBE, MARKER_SPHERE, MARKER_TEXT, MARKER_ADD, MARKER_DELETEALL = 1, 2, 9, 0, 3
+
+
+def markers_msg(objects: list[ObjectState], timestamp_ns: int, frame_id: str) -> Any:
+    """One DELETEALL, then per object a cube (a 1 m sphere when the size is unknown) and an id text."""
+    hdr = header(timestamp_ns, frame_id)
+    markers = [_marker(hdr, "", 0, 0, MARKER_DELETEALL)]
+    ColorRGBA = _t("std_msgs/msg/ColorRGBA")
+    for i, o in enumerate(objects):
+        r, g, b = _CLASS_RGB.get(o.label_class, (0.9, 0.9, 0.2))
+        known = bool(np.all(o.size_m > 0))
+        size = o.size_m if known else np.ones(3)
+        pose = _t("geometry_msgs/msg/Pose")(position=_point(o.center_m), orientation=_yaw_quat(o.yaw_rad))
+        markers.append(
+            _marker(hdr, "cuboids", i, MARKER_CUBE if known else MARKER_SPHERE, MARKER_ADD,
+                    pose=pose, scale=_vec3(size), color=ColorRGBA(r=r, g=g, b=b, a=0.5))
+        )  # fmt: skip
+        top = (o.center_m[0], o.center_m[1], o.center_m[2] + size[2] / 2 + 0.5)
+        markers.append(
+            _marker(hdr, "ids", i, MARKER_TEXT, MARKER_ADD,
+                    pose=_t("geometry_msgs/msg/Pose")(position=_point(top), orientation=_quat((0, 0, 0, 1))),
+                    scale=_vec3((0.0, 0.0, 0.8)), color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.9),
+                    text=f"{o.label_class.lower()} {o.track_id[:8]}")
+        )  # fmt: skip
+    return _t("visualization_msgs/msg/MarkerArray")(markers=markers)
+
+
+def frame_to_messages(
+    frame: Frame, log: LogReader, names: TopicNames, frames: Frames = Frames()
+) -> list[tuple[str, Any]]:
+    """The (topic, message) pairs of one frame, stamped with its dataset time."""
+    ev = frame.event
+    ts = ev.timestamp_ns
+    if ev.kind == LIDAR and frame.points is not None:
+        return [(names.lidar, cloud_msg(frame.points, ts, frames.base_frame))]
+    if ev.kind == CAMERA and frame.jpeg is not None:
+        out: list[tuple[str, Any]] = [
+            (names.camera_image(ev.sensor), image_msg(frame.jpeg, ts, f"{ev.sensor}_optical"))
+        ]
+        calib = log.calibration.cameras.get(ev.sensor)
+        if calib is not None:
+            out.append((names.camera_info(ev.sensor), camera_info_msg(calib, ts)))
+        return out
+    if ev.kind == POSE and frame.city_SE3_egovehicle is not None:
+        return [(names.tf, pose_tf_msg(frame.city_SE3_egovehicle, ts, frames))]
+    if ev.kind == LABELS and frame.objects is not None:
+        fid = frames.map_frame if frame.objects_frame == "map" else frames.base_frame
+        return [
+            (names.gt_objects, tracked_objects_msg(frame.objects, ts, fid)),
+            (names.gt_markers, markers_msg(frame.objects, ts, fid)),
+        ]
+    return []
+
+
+def frame_to_serialized(
+    frame: Frame, log: LogReader, names: TopicNames, frames: Frames = Frames()
+) -> list[tuple[str, bytes]]:
+    """``frame_to_messages`` serialized to CDR (what the node publishes and the bag stores)."""
+    return [(topic, serialize(msg)) for topic, msg in frame_to_messages(frame, log, names, frames)]

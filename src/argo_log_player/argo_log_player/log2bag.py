@@ -1,0 +1,227 @@
+"""``argo-log2bag LOG_DIR OUT_BAG``: convert an Argoverse log to a rosbag2 (MCAP by default, metadata v9).
+
+The bag has the topics, types, QoS and exact message bytes of ``log_player_node`` (the same
+``frame_to_serialized``), written through rosbags. Reading and conversion run on a reader thread
+(the replay engine at rate 0) while the main path writes. Atomic: the bag is written under a
+hidden temporary directory beside OUT_BAG and renamed into place only when complete, so a killed
+conversion never leaves a bag that looks finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+from tqdm import tqdm
+
+from argo_log_player.conversions import (
+    Frames,
+    TopicNames,
+    clock_msg,
+    frame_to_serialized,
+    serialize,
+    static_tf_msg,
+    topic_specs,
+    typestore,
+)
+from argo_log_player.core import LogPlayerError, open_log
+from argo_log_player.core.replay import SENSOR_GROUPS, Event, Replayer, ReplayPlan, select_streams
+from argo_log_player.qos import QOS_PROFILES, to_bag_qos
+
+
+@dataclass
+class ConversionResult:
+    path: Path
+    messages: int
+    payload_bytes: int
+    wall_s: float
+    skipped: int
+    by_topic: dict[str, int]
+
+    @property
+    def mb_per_s(self) -> float:
+        return self.payload_bytes / 1e6 / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def convert(
+    log_dir: str | Path,
+    out_bag: str | Path,
+    *,
+    storage: str = "mcap",
+    sensors: list[str] | None = None,
+    log_format: str = "auto",
+    start_offset_s: float = 0.0,
+    duration_s: float = 0.0,
+    publish_clock: bool = True,
+    topic_prefix: str = "/argo",
+    overwrite: bool = False,
+    progress: bool = False,
+    warn=print,
+) -> ConversionResult:
+    """Write the bag; LogPlayerError for user errors (bad log, existing output)."""
+    out = Path(out_bag).expanduser().resolve()
+    if out.exists() and not overwrite:
+        raise LogPlayerError(f"{out}: already exists (use --overwrite to replace it)")
+    if storage not in ("mcap", "sqlite3"):
+        raise LogPlayerError(f"unknown storage {storage!r} (mcap or sqlite3)")
+    log = open_log(log_dir, log_format)
+    for w in log.warnings:
+        warn(f"warning: {w}")
+    selection, sel_warnings = select_streams(log, sensors or ["all"])
+    for w in sel_warnings:
+        warn(f"warning: {w}")
+    plan = ReplayPlan.build(log, selection, start_offset_s, duration_s)
+    names, frames = TopicNames(topic_prefix), Frames()
+    specs = topic_specs(log, selection, names, publish_clock)
+    store = typestore()
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    tmp_bag = staging / out.name
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    counts: dict[str, int] = {}
+    payload = 0
+    failure: list[BaseException] = []
+    t0 = time.perf_counter()
+    try:
+        with Writer(tmp_bag, version=9, storage_plugin=plugin) as writer:
+            conns = {
+                s.topic: writer.add_connection(
+                    s.topic,
+                    s.msgtype,
+                    typestore=store,
+                    offered_qos_profiles=[to_bag_qos(QOS_PROFILES[s.qos])],
+                )
+                for s in specs
+            }
+            bar = tqdm(total=len(plan), unit="ev", disable=not progress, dynamic_ncols=True, file=sys.stderr)
+            last_clock: list[int | None] = [None]
+
+            def write(topic: str, ts: int, data: bytes) -> None:
+                nonlocal payload
+                writer.write(conns[topic], ts, data)
+                payload += len(data)
+                counts[topic] = counts.get(topic, 0) + 1
+
+            if names.tf_static in conns:
+                write(
+                    names.tf_static,
+                    plan.start_ns,
+                    serialize(static_tf_msg(log.calibration, plan.start_ns, frames)),
+                )
+
+            def sink(event: Event, item: list[tuple[str, bytes]]) -> None:
+                ts = event.timestamp_ns
+                if publish_clock and ts != last_clock[0]:
+                    write(names.clock, ts, serialize(clock_msg(ts)))
+                    last_clock[0] = ts
+                for topic, data in item:
+                    write(topic, ts, data)
+                bar.update(1)
+                if bar.n % 64 == 0:
+                    bar.set_postfix_str(f"{payload / 1e6 / max(time.perf_counter() - t0, 1e-9):.0f} MB/s")
+
+            def on_warning(text: str) -> None:
+                bar.write(f"warning: {text}", file=sys.stderr)
+
+            replayer: Replayer[list[tuple[str, bytes]]] = Replayer(
+                log,
+                plan,
+                lambda frame: frame_to_serialized(frame, log, names, frames),
+                sink,
+                rate=0.0,
+                queue_size=32,
+                on_warning=on_warning,
+            )
+
+            def guarded_sink(event: Event, item: list[tuple[str, bytes]]) -> None:
+                try:
+                    sink(event, item)
+                except BaseException as exc:  # a write error must abort the conversion
+                    failure.append(exc)
+                    threading.Thread(target=replayer.stop, daemon=True).start()
+
+            replayer._publish = guarded_sink  # the engine's publish path is our bag writer
+            replayer.start()
+            try:
+                while not replayer.wait(0.2):
+                    pass
+            except BaseException:
+                replayer.stop()
+                raise
+            bar.close()
+            if failure:
+                raise failure[0]
+            skipped = replayer.stats.skipped
+        wall = time.perf_counter() - t0
+        if out.exists():
+            shutil.rmtree(out) if out.is_dir() else out.unlink()
+        tmp_bag.rename(out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return ConversionResult(out, sum(counts.values()), payload, wall, skipped, counts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="argo-log2bag",
+        description="Convert an Argoverse log (AV1 tracking dir, AV2 sensor dir or forecasting CSV) to a rosbag2.",
+    )
+    parser.add_argument("log_dir", help="AV1 tracking log dir, AV2 sensor log dir or forecasting .csv")
+    parser.add_argument("out_bag", help="output bag directory (must not exist unless --overwrite)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument(
+        "--sensors", nargs="+", default=["all"], help=f"streams: {', '.join(SENSOR_GROUPS)} or camera names"
+    )
+    parser.add_argument("--format", default="auto", choices=("auto", "av1", "av2", "forecasting_csv"))
+    parser.add_argument("--start-offset-s", type=float, default=0.0)
+    parser.add_argument("--duration-s", type=float, default=0.0, help="0 = to the end")
+    parser.add_argument("--no-clock", action="store_true", help="do not write /clock")
+    parser.add_argument("--topic-prefix", default="/argo")
+    parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+
+    def warn(text: str) -> None:
+        print(text, file=sys.stderr)
+
+    try:
+        result = convert(
+            args.log_dir,
+            args.out_bag,
+            storage=args.storage,
+            sensors=args.sensors,
+            log_format=args.format,
+            start_offset_s=args.start_offset_s,
+            duration_s=args.duration_s,
+            publish_clock=not args.no_clock,
+            topic_prefix=args.topic_prefix,
+            overwrite=args.overwrite,
+            progress=not args.quiet and sys.stderr.isatty(),
+            warn=warn,
+        )
+    except LogPlayerError as exc:
+        print(f"argo-log2bag: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("argo-log2bag: interrupted; no bag written", file=sys.stderr)
+        return 130
+    topics = ", ".join(f"{t} {n}" for t, n in sorted(result.by_topic.items()))
+    print(
+        f"wrote {result.messages} messages ({result.payload_bytes / 1e6:.1f} MB) in {result.wall_s:.2f} s "
+        f"= {result.mb_per_s:.0f} MB/s -> {result.path}"
+        + (f" ({result.skipped} bad frames skipped)" if result.skipped else "")
+    )
+    print(f"topics: {topics}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
