@@ -1,0 +1,1 @@
+"""Scenario sources: AV2 annotated logs, AV1 forecasting CSVs, the procedural town."""

@@ -1,0 +1,144 @@
+"""Scenario (b): an AV2 annotated log — real cuboids, real ego poses, the log's own map.
+
+Input: a directory with ``annotations.feather`` or ``annotations_with_ego.feather`` (egovehicle
+frame, every category kept; the ``EGO_VEHICLE`` rows are the ego itself and are dropped),
+``city_SE3_egovehicle.feather`` and a ``map/`` directory (or a map given separately). The sweep
+times are the annotation times (10 Hz in AV2); the ego pose is interpolated (slerp) at each.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.feather as feather
+from scipy.spatial.transform import Rotation
+
+from argo_common.core.classes import to_av1_class
+from argo_common.core.se3 import SE3, quat_wxyz_to_xyzw
+from argo_synth.core.errors import ScenarioError
+from argo_synth.core.mapview import MapView
+from argo_synth.core.raycast import Cuboids
+from argo_synth.core.scene import Frame, Scenario
+
+ANNOTATION_FILES = ("annotations.feather", "annotations_with_ego.feather")
+ANNOTATION_COLUMNS = (
+    "timestamp_ns",
+    "track_uuid",
+    "category",
+    "length_m",
+    "width_m",
+    "height_m",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+    "tx_m",
+    "ty_m",
+    "tz_m",
+)
+POSE_COLUMNS = ("timestamp_ns", "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m")
+
+
+def is_av2_log(path: Path) -> bool:
+    return path.is_dir() and any((path / n).is_file() for n in ANNOTATION_FILES)
+
+
+def _read(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    try:
+        table = feather.read_table(path, columns=list(columns))
+    except (OSError, pa.ArrowInvalid, KeyError, ValueError) as exc:
+        raise ScenarioError(f"{path}: cannot read columns {list(columns)} ({exc})") from exc
+    return {c: table.column(c).to_numpy(zero_copy_only=False) for c in columns}
+
+
+def load_av2_scenario(
+    log_dir: str | Path, argo_map: Any | None = None, map_path: str | Path | None = None
+) -> Scenario:
+    """Read an AV2 annotated log into a ``Scenario`` (city frame)."""
+    root = Path(log_dir)
+    ann_file = next((root / n for n in ANNOTATION_FILES if (root / n).is_file()), None)
+    if ann_file is None:
+        raise ScenarioError(f"{root}: no {' or '.join(ANNOTATION_FILES)}")
+    pose_file = root / "city_SE3_egovehicle.feather"
+    if not pose_file.is_file():
+        raise ScenarioError(f"{pose_file}: missing (the ego poses are needed to place the cuboids)")
+    ann = _read(ann_file, ANNOTATION_COLUMNS)
+    poses = _read(pose_file, POSE_COLUMNS)
+    if poses["timestamp_ns"].size == 0:
+        raise ScenarioError(f"{pose_file}: no poses")
+    if argo_map is None:
+        map_dir = Path(map_path) if map_path is not None else root / "map"
+        if not map_dir.exists():
+            raise ScenarioError(f"{root}: no map/ directory and no --map given")
+        from argo_map_server.core import ArgoverseMap
+
+        try:
+            argo_map = ArgoverseMap.load(map_dir)
+        except Exception as exc:  # the map server's own MapError family
+            raise ScenarioError(f"{map_dir}: cannot load the map ({exc})") from exc
+    view = MapView(argo_map)
+    from argo_log_player.core.poses import PoseTrajectory
+
+    try:
+        traj = PoseTrajectory.from_wxyz(
+            poses["timestamp_ns"].astype(np.int64),
+            np.stack([poses[k] for k in ("qw", "qx", "qy", "qz")], axis=1).astype(np.float64),
+            np.stack([poses[k] for k in ("tx_m", "ty_m", "tz_m")], axis=1).astype(np.float64),
+        )
+    except ValueError as exc:
+        raise ScenarioError(f"{pose_file}: {exc}") from exc
+    category = np.asarray(ann["category"]).astype(str)
+    keep = category != "EGO_VEHICLE"
+    ts_all = ann["timestamp_ns"].astype(np.int64)
+    stamps = np.unique(ts_all)  # every annotated time, ego-only rows included
+    inside = (stamps >= traj.timestamps_ns[0]) & (stamps <= traj.timestamps_ns[-1])
+    if not inside.any():
+        raise ScenarioError(f"{ann_file}: no annotation time lies within the poses of {pose_file}")
+    stamps = stamps[inside]
+    ts = ts_all[keep]
+    uuid = np.asarray(ann["track_uuid"]).astype(str)[keep]
+    av1_class = np.array([to_av1_class(c) for c in category[keep]], dtype=object)
+    center = np.stack([ann[k] for k in ("tx_m", "ty_m", "tz_m")], axis=1).astype(np.float64)[keep]
+    quat = np.stack([ann[k] for k in ("qw", "qx", "qy", "qz")], axis=1).astype(np.float64)[keep]
+    size = np.stack([ann[k] for k in ("length_m", "width_m", "height_m")], axis=1).astype(np.float64)[keep]
+    good = (
+        np.all(np.isfinite(center), axis=1) & np.all(size > 0, axis=1) & (np.linalg.norm(quat, axis=1) > 1e-9)
+    )
+    ts, uuid, av1_class, center, quat, size = (
+        ts[good],
+        uuid[good],
+        av1_class[good],
+        center[good],
+        quat[good],
+        size[good],
+    )
+    rot_ego = Rotation.from_quat(quat_wxyz_to_xyzw(quat)).as_matrix()
+    order = np.argsort(ts, kind="stable")
+    ts, uuid, av1_class, center, rot_ego, size = (
+        ts[order],
+        uuid[order],
+        av1_class[order],
+        center[order],
+        rot_ego[order],
+        size[order],
+    )
+    bounds = np.searchsorted(ts, stamps, side="left"), np.searchsorted(ts, stamps, side="right")
+    frames = []
+    for k, stamp in enumerate(stamps):
+        pose: SE3 = traj.at(int(stamp))
+        sl = slice(int(bounds[0][k]), int(bounds[1][k]))
+        boxes = Cuboids(center[sl], rot_ego[sl], size[sl]).transformed(pose.rotation, pose.translation)
+        frames.append(Frame(int(stamp), pose, tuple(uuid[sl]), tuple(av1_class[sl]), boxes))
+    return Scenario(
+        name=root.name,
+        kind="av2",
+        city_name=view.city_name,
+        source=str(root),
+        scene_map=view,
+        frames=frames,
+        ground_fallback_z_m=float(np.median(traj.translation_m[:, 2]) - 0.33),
+        notes={"annotations": ann_file.name, "categories": sorted(set(category[keep].tolist()))},
+    )

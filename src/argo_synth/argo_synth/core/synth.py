@@ -1,0 +1,253 @@
+"""Render a ``Scenario`` into an AV1 tracking log: the one loop every scenario kind goes through."""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from argo_common.core.data import argoverse_data_dir
+from argo_common.core.typing import NDArrayFloat
+from argo_synth.core.clutter import Clutter, ClutterConfig, generate_clutter
+from argo_synth.core.ground import GroundModel
+from argo_synth.core.raycast import Cuboids
+from argo_synth.core.render import SweepResult, render_sweep
+from argo_synth.core.scene import Frame, Scenario
+from argo_synth.core.sensor import RayBundle, SensorConfig
+from argo_synth.core.writer import Av1LogWriter, Label, find_real_calibration
+
+# Base reflectivity ranges (0..255 intensity scale at normal incidence) per AV1 class.
+CLASS_REFLECTIVITY: dict[str, tuple[float, float]] = {
+    "PEDESTRIAN": (18.0, 45.0),
+    "BICYCLIST": (18.0, 50.0),
+    "ON_ROAD_OBSTACLE": (60.0, 140.0),
+}
+DEFAULT_REFLECTIVITY = (15.0, 80.0)
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    clutter: ClutterConfig = field(default_factory=ClutterConfig)
+    ground_resolution_m: float = 0.5
+    min_label_points: int = 1  # AV1: labelled once visible in the LiDAR
+    roi_labels_only: bool = True  # AV1: labelled only within 5 m of the driveable area
+
+
+@dataclass
+class SynthSummary:
+    out_dir: Path
+    scenario: str
+    kind: str
+    timestamps_ns: list[int] = field(default_factory=list)
+    points_per_sweep: list[int] = field(default_factory=list)
+    labels_per_sweep: list[int] = field(default_factory=list)
+    render_ms: list[float] = field(default_factory=list)  # ray casting + noise, per sweep
+    total_ms: list[float] = field(default_factory=list)  # render + labels + writing, per sweep
+    setup_s: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["out_dir"] = str(self.out_dir)
+        return d
+
+
+def _track_reflectivity(track_id: str, label_class: str, seed: int) -> float:
+    lo, hi = CLASS_REFLECTIVITY.get(label_class, DEFAULT_REFLECTIVITY)
+    h = int(hashlib.md5(f"{seed}/{track_id}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
+    return lo + (hi - lo) * h
+
+
+def build_ground(scenario: Scenario, max_range_m: float, resolution_m: float) -> GroundModel:
+    xy = scenario.ego_xy()
+    pad = max_range_m + 10.0
+    bounds = np.stack([xy.min(axis=0) - pad, xy.max(axis=0) + pad])
+    m = scenario.scene_map
+    return GroundModel.from_map(
+        m.ground_height, bounds, resolution_m, m.driveable, scenario.ground_fallback_z_m
+    )
+
+
+def frame_labels(
+    frame: Frame,
+    boxes_ego: Cuboids,
+    counts: np.ndarray,
+    roi_ok: np.ndarray,
+    clutter: Clutter,
+    static_index: np.ndarray,
+    min_points: int,
+) -> list[Label]:
+    """AV1 labels (egovehicle frame) of the objects seen by ``min_points`` returns inside the ROI."""
+    n_dyn = len(frame.track_ids)
+    ids = list(frame.track_ids)
+    classes = list(frame.label_classes)
+    obstacle_row = {int(b): i for i, b in enumerate(clutter.labelled)}
+    rows = list(range(n_dyn))
+    for j, b in enumerate(static_index):
+        if int(b) in obstacle_row:
+            rows.append(n_dyn + j)
+            ids.append(clutter.track_ids[obstacle_row[int(b)]])
+            classes.append("ON_ROAD_OBSTACLE")
+    out = []
+    quats = Rotation.from_matrix(boxes_ego.rotations[rows]).as_quat() if rows else np.zeros((0, 4))
+    for k, r in enumerate(rows):
+        if counts[r] < min_points or not roi_ok[r]:
+            continue
+        x, y, z, w = quats[k]
+        out.append(
+            Label(
+                ids[k],
+                classes[k],
+                boxes_ego.centers_m[r].copy(),
+                np.array([w, x, y, z]),
+                boxes_ego.sizes_m[r].copy(),
+                int(counts[r]),
+            )
+        )
+    return out
+
+
+def synthesize(
+    scenario: Scenario,
+    out_dir: str | Path,
+    seed: int = 0,
+    config: SynthConfig | None = None,
+    calibration: Path | dict[str, Any] | None = None,
+    overwrite: bool = False,
+    city_info_extra: dict[str, Any] | None = None,
+    on_sweep: Callable[[int, SweepResult], None] | None = None,
+) -> SynthSummary:
+    """Render every frame of ``scenario`` and write the AV1 log at ``out_dir``.
+
+    Deterministic for a seed: the clutter draws from ``(seed, scenario)``, sweep k's noise and
+    dropout from ``(seed, k)``.
+    """
+    cfg = config or SynthConfig()
+    t_setup = time.perf_counter()
+    if calibration is None:
+        calibration = find_real_calibration(argoverse_data_dir())
+    rays = RayBundle.build(cfg.sensor)
+    ground = build_ground(scenario, cfg.sensor.max_range_m, cfg.ground_resolution_m)
+    name_key = int(hashlib.md5(scenario.name.encode()).hexdigest()[:8], 16)
+    clutter = generate_clutter(
+        scenario.scene_map,
+        scenario.ego_xy(),
+        np.random.default_rng([int(seed), name_key, 1]),
+        cfg.clutter,
+        ground_z=ground.height_at,
+    )
+    static_xy = clutter.boxes.centers_m[:, :2]
+    static_reach = 0.5 * np.linalg.norm(clutter.boxes.sizes_m[:, :2], axis=1)
+    static_roi = scenario.scene_map.roi(static_xy) if len(clutter.boxes) else np.zeros(0, bool)
+    writer = Av1LogWriter(Path(out_dir), scenario.city_name, calibration, overwrite=overwrite)
+    if city_info_extra:
+        import json
+
+        (writer.root / "city_info.json").write_text(
+            json.dumps({"city_name": scenario.city_name, **city_info_extra})
+        )
+    summary = SynthSummary(Path(out_dir), scenario.name, scenario.kind, setup_s=time.perf_counter() - t_setup)
+    for k, frame in enumerate(scenario.frames):
+        t0 = time.perf_counter()
+        pose = frame.city_SE3_egovehicle
+        inv = pose.inverse()
+        d_static = np.linalg.norm(static_xy - pose.translation[:2], axis=1) - static_reach
+        static_index = np.flatnonzero(d_static <= cfg.sensor.max_range_m)
+        boxes_city = frame.boxes_city.concat(clutter.boxes.subset(static_index))
+        boxes_ego = boxes_city.transformed(inv.rotation, inv.translation)
+        refl = np.concatenate(
+            [
+                np.array(
+                    [_track_reflectivity(t, c, seed) for t, c in zip(frame.track_ids, frame.label_classes)]
+                ),
+                clutter.reflectivity[static_index],
+            ]
+        )
+        rng = np.random.default_rng([int(seed), k, 2])
+        result = render_sweep(rays, pose, ground, boxes_ego, refl, rng)
+        t1 = time.perf_counter()
+        n_dyn = len(frame.track_ids)
+        roi_ok = np.ones(len(boxes_ego), bool)
+        if cfg.roi_labels_only:
+            if n_dyn:
+                roi_ok[:n_dyn] = scenario.scene_map.roi(frame.boxes_city.centers_m[:, :2])
+            roi_ok[n_dyn:] = static_roi[static_index]
+        labels = frame_labels(
+            frame, boxes_ego, result.box_counts, roi_ok, clutter, static_index, cfg.min_label_points
+        )
+        writer.write_sweep(frame.timestamp_ns, result.points, pose, labels)
+        summary.timestamps_ns.append(frame.timestamp_ns)
+        summary.points_per_sweep.append(result.num_points)
+        summary.labels_per_sweep.append(len(labels))
+        summary.render_ms.append(1e3 * (t1 - t0))
+        summary.total_ms.append(1e3 * (time.perf_counter() - t0))
+        if on_sweep is not None:
+            on_sweep(k, result)
+    metadata = {
+        "generator": "argo-synth",
+        "semi_synthetic": True,
+        "procedural": scenario.kind == "procedural",
+        "scenario": {
+            "name": scenario.name,
+            "kind": scenario.kind,
+            "source": scenario.source,
+            **scenario.notes,
+        },
+        "seed": int(seed),
+        "city_name": scenario.city_name,
+        "ground": "map ground-height raster"
+        if ground.has_map_heights
+        else f"plane z={scenario.ground_fallback_z_m}",
+        "calibration": str(calibration) if isinstance(calibration, Path) else "built-in nominal calibration",
+        "sensor": asdict(cfg.sensor),
+        "clutter": {
+            "config": asdict(cfg.clutter),
+            "boxes": len(clutter.boxes),
+            "by_kind": np.bincount(clutter.kind, minlength=4).tolist(),
+        },
+        "sweeps": len(summary.timestamps_ns),
+        "points_per_sweep": summary.points_per_sweep,
+        "labels_per_sweep": summary.labels_per_sweep,
+    }
+    writer.finish(metadata, _readme(scenario, seed, summary, ground.has_map_heights))
+    return summary
+
+
+def _readme(scenario: Scenario, seed: int, summary: SynthSummary, ground_from_map: bool) -> str:
+    pts = np.asarray(summary.points_per_sweep, dtype=np.float64)
+    labs = np.asarray(summary.labels_per_sweep, dtype=np.float64)
+    if scenario.kind == "procedural":
+        origin = (
+            f"PROCEDURAL SCENE: a synthetic town generated by argo-synth (seed {seed}). Nothing in this log "
+            "comes from Argoverse: map, traffic and LiDAR are all simulated."
+        )
+    else:
+        origin = (
+            f"SEMI-SYNTHETIC: real Argoverse scene ({scenario.kind}: {scenario.source}) with simulated LiDAR. "
+            "Object motion, ego poses and map are real Argoverse data (Argoverse, Argo AI; CC BY-NC-SA 4.0); "
+            "the point clouds, clutter and intensities are simulated by argo-synth."
+        )
+    stats = (
+        f"{len(pts)} sweeps at 10 Hz; points per sweep {pts.min():.0f}–{pts.max():.0f} (mean {pts.mean():.0f}); "
+        f"labels per sweep {labs.min():.0f}–{labs.max():.0f} (mean {labs.mean():.1f})."
+        if pts.size
+        else "no sweeps."
+    )
+    return (
+        f"# {scenario.name}\n\n{origin}\n\nCity: {scenario.city_name}. Ground: "
+        f"{'the map ground-height raster' if ground_from_map else 'a plane (the map has no ground height)'}.\n\n"
+        f"{stats}\n\nLayout: AV1 tracking log (lidar/PC_<ts>.ply, poses/, per_sweep_annotations_amodal/, "
+        "track_labels_amodal/, city_info.json, vehicle_calibration_info.json). Labels are in the egovehicle "
+        "frame and carry num_interior_pts = the number of simulated returns on the object. See "
+        "synth_metadata.json for the sensor model and the seed.\n"
+    )
+
+
+def points_xyz(points: np.ndarray) -> NDArrayFloat:
+    return np.stack([points["x"], points["y"], points["z"]], axis=1).astype(np.float64)
