@@ -10,12 +10,19 @@ from argo_tracker.core.errors import TrackerConfigError
 
 @dataclass
 class RoiConfig:
-    #: "driveable_area" (the paper) or "roi" (driveable area dilated by 5 m, argoverse-api).
+    #: "driveable_area": keep points on the driveable area (the paper); "roi": the driveable area
+    #: dilated by 5 m (argoverse-api); "segment": cluster the points of the 5 m ROI, then keep the
+    #: segments with at least ``min_driveable_fraction`` of their points on the driveable area (a
+    #: car parked across the kerb keeps all its points; walls and bushes off the road go).
     layer: str = "driveable_area"
+    min_driveable_fraction: float = 0.25
+    #: Grow the driveable area by this much before cropping (0: the paper's exact crop). Cars
+    #: parked across the kerb keep their points; the map tile is dilated once, when fetched.
+    driveable_margin_m: float = 0.5
     #: Points farther than this from the ego vehicle (xy) are dropped before anything else.
     max_range_m: float = 100.0
     #: Points above the ground by more than this are dropped (trees, signs, overhangs).
-    max_height_above_ground_m: float = 3.5
+    max_height_above_ground_m: float = 2.7
 
 
 @dataclass
@@ -73,8 +80,8 @@ class MotionConfig:
     measurement_pos_std_m: float = 0.4
     measurement_vel_std_mps: float = 1.5
     icp_enabled: bool = True
-    icp_iterations: int = 8
-    icp_max_points: int = 64
+    icp_iterations: int = 6
+    icp_max_points: int = 40
     icp_max_correspondence_m: float = 1.0
     max_speed_mps: float = 35.0
 
@@ -114,7 +121,7 @@ class TrackerConfig:
 
     def validate(self) -> None:
         checks = [
-            (self.roi.layer in ("driveable_area", "roi"), f"roi.layer {self.roi.layer!r}"),
+            (self.roi.layer in ("driveable_area", "roi", "segment"), f"roi.layer {self.roi.layer!r}"),
             (self.ground.method in ("map", "plane"), f"ground.method {self.ground.method!r}"),
             (
                 self.segmentation.method in ("dbscan", "sklearn", "grid"),

@@ -71,6 +71,11 @@ class MapTile:
         row, col, inside = self.cell_index(xy)
         return grid[row, col] & inside
 
+    def layer_masks(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray]:
+        """(driveable (N,), roi (N,)) with one cell-index computation."""
+        row, col, inside = self.cell_index(xy)
+        return self.driveable[row, col] & inside, self.roi[row, col] & inside
+
     def ground_height_at(self, xy: NDArrayFloat) -> NDArrayFloat:
         row, col, inside = self.cell_index(xy)
         h = self.ground_height[row, col].astype(np.float64)
@@ -102,6 +107,7 @@ class LaneInfo:
 class TrackerMap(Protocol):
     def prepare(self, ego_xy: NDArrayFloat) -> None: ...
     def layer_mask(self, xy: NDArrayFloat, layer: str) -> np.ndarray: ...
+    def layer_masks(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray]: ...
     def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat: ...
     def lane_info(self, xy: NDArrayFloat) -> LaneInfo: ...
 
@@ -123,6 +129,7 @@ class TiledMap:
         tile_size_m: float = 260.0,
         resolution_m: float = 0.5,
         keep_margin_m: float = 100.0,
+        driveable_margin_m: float = 0.0,
     ) -> None:
         if tile_size_m < 2 * keep_margin_m:
             raise MapUnavailableError(
@@ -133,11 +140,12 @@ class TiledMap:
         self.tile_size_m = float(tile_size_m)
         self.resolution_m = float(resolution_m)
         self.keep_margin_m = float(keep_margin_m)
+        self.driveable_margin_m = float(driveable_margin_m)
         self.tile: MapTile | None = None
         self.n_fetches = 0
 
     def set_tile(self, tile: MapTile) -> None:
-        self.tile = tile
+        self.tile = dilate_driveable(tile, self.driveable_margin_m)
 
     def needs_tile(self, ego_xy: NDArrayFloat) -> bool:
         return self.tile is None or not self.tile.covers(ego_xy, self.keep_margin_m)
@@ -145,9 +153,10 @@ class TiledMap:
     def prepare(self, ego_xy: NDArrayFloat) -> None:
         if self.needs_tile(ego_xy):
             try:
-                self.tile = self._fetch(
+                tile = self._fetch(
                     np.asarray(ego_xy, dtype=np.float64)[:2], self.tile_size_m, self.resolution_m
                 )
+                self.set_tile(tile)
                 self.n_fetches += 1
             except MapUnavailableError:
                 if self.tile is None:
@@ -161,6 +170,9 @@ class TiledMap:
     def layer_mask(self, xy: NDArrayFloat, layer: str) -> np.ndarray:
         return self._tile().layer_mask(xy, layer)
 
+    def layer_masks(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray]:
+        return self._tile().layer_masks(xy)
+
     def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat:
         return self._tile().ground_height_at(xy)
 
@@ -169,6 +181,19 @@ class TiledMap:
         if self._lane_query is None or len(xy) == 0:
             return LaneInfo.empty(len(xy))
         return self._lane_query(xy)
+
+
+def dilate_driveable(tile: MapTile, margin_m: float) -> MapTile:
+    """The tile with its driveable layer grown by ``margin_m`` (Euclidean disk; unchanged when 0)."""
+    if margin_m <= 0:
+        return tile
+    from scipy import ndimage
+
+    r = int(np.ceil(margin_m / tile.resolution_m))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    disk = (xx * xx + yy * yy) * tile.resolution_m**2 <= margin_m**2
+    grown = ndimage.binary_dilation(tile.driveable, structure=disk)
+    return MapTile(tile.origin_xy, tile.resolution_m, grown, tile.roi | grown, tile.ground_height)
 
 
 def grid_centers(center_xy: NDArrayFloat, size_m: float, resolution_m: float) -> tuple[NDArrayFloat, int]:
@@ -230,7 +255,11 @@ def lane_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> LaneQ
 
 
 def local_tracker_map(
-    argo_map: Any, city_name: str | None, tile_size_m: float = 260.0, resolution_m: float = 0.5
+    argo_map: Any,
+    city_name: str | None,
+    tile_size_m: float = 260.0,
+    resolution_m: float = 0.5,
+    driveable_margin_m: float = 0.0,
 ) -> TiledMap:
     """A ``TiledMap`` over a locally loaded ``ArgoverseMap``."""
     return TiledMap(
@@ -239,4 +268,5 @@ def local_tracker_map(
         tile_size_m=tile_size_m,
         resolution_m=resolution_m,
         keep_margin_m=min(100.0, tile_size_m / 2),
+        driveable_margin_m=driveable_margin_m,
     )

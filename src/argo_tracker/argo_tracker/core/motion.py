@@ -66,14 +66,16 @@ def icp_2d_batch(
     )
     inl = np.zeros(src_ok.shape, dtype=bool)
     d_min = np.zeros(src_ok.shape)
+    dst_t = dst.transpose(0, 2, 1).copy()
+    dst_sq = np.where(dst_ok, (dst * dst).sum(-1), 1e12)
     for it in range(iterations):
         c, s = np.cos(yaw), np.sin(yaw)
         rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (K, 2, 2)
         moved = np.einsum("kij,knj->kni", rot, src) + t[:, None, :]
-        d2 = ((moved[:, :, None, :] - dst[:, None, :, :]) ** 2).sum(-1)  # (K, n, m)
-        d2 = np.where(dst_ok[:, None, :], d2, np.inf)
+        # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b as one batched matmul; padded targets are pushed away.
+        d2 = (moved * moved).sum(-1)[:, :, None] + dst_sq[:, None, :] - 2.0 * np.matmul(moved, dst_t)
         nn = np.argmin(d2, axis=2)
-        d_min = np.sqrt(np.take_along_axis(d2, nn[..., None], axis=2)[..., 0])
+        d_min = np.sqrt(np.maximum(np.take_along_axis(d2, nn[..., None], axis=2)[..., 0], 0.0))
         # Shrink the correspondence radius over the iterations (coarse to fine).
         radius = max_correspondence_m * (2.0 if it < iterations // 2 else 1.0)
         inl = src_ok & (d_min <= radius)
@@ -91,8 +93,12 @@ def icp_2d_batch(
         c, s = np.cos(new_yaw), np.sin(new_yaw)
         new_t = mu_d - np.stack([c * mu_s[:, 0] - s * mu_s[:, 1], s * mu_s[:, 0] + c * mu_s[:, 1]], -1)
         enough = inl.sum(1) >= 3
-        yaw = np.where(enough, new_yaw, yaw)
-        t = np.where(enough[:, None], new_t, t)
+        new_yaw = np.where(enough, new_yaw, yaw)
+        new_t = np.where(enough[:, None], new_t, t)
+        step = np.abs(new_t - t).max(initial=0.0) + np.abs(new_yaw - yaw).max(initial=0.0)
+        yaw, t = new_yaw, new_t
+        if it >= iterations // 2 and step < 1e-3:  # converged (and already on the fine radius)
+            break
     n_in = inl.sum(1)
     rmse = np.where(n_in > 0, np.sqrt((np.where(inl, d_min, 0.0) ** 2).sum(1) / np.maximum(n_in, 1)), np.inf)
     frac = n_in / np.maximum(src_ok.sum(1), 1)

@@ -1,0 +1,328 @@
+"""``argo-eval-tracking``: run the tracker core offline over logs and report the paper's metrics.
+
+    argo-eval-tracking --logs LOG_DIR [LOG_DIR ...] [--map PATH] [--classes VEHICLE]
+        [--ranges 30 50 100] [--ground map|plane] [--lane-snap on|off] [--ablation]
+        --out metrics.json [--plots DIR] [--config tracker.yaml] [--max-sweeps N]
+
+Logs: AV1 tracking logs (real or from argo-synth) and AV2 sensor logs. ``--map`` is the HD map
+(AV1 map dir, AV2 log map dir, centerline npz); without it each log's own ``<log>/map`` is used.
+Results computed on Argoverse data: credit "Argoverse, Argo AI" (CC BY-NC-SA 4.0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from argo_tracker.core.config import TrackerConfig
+from argo_tracker.core.errors import EvaluationError, MapUnavailableError, TrackerError
+from argo_tracker.core.evaluation import METRIC_KEYS, RangeMetrics, evaluate
+from argo_tracker.core.map_access import TiledMap, local_tracker_map
+from argo_tracker.core.offline import LogRun, run_log
+from argo_tracker.core.tracker import Tracker
+
+ABLATION_ROWS = (("Y", "map"), ("N", "map"), ("Y", "plane"), ("N", "plane"))
+
+
+def load_map(path: Path) -> Any:
+    try:
+        from argo_map_server.core import ArgoverseMap
+    except ImportError as exc:  # pragma: no cover - the package ships with this suite
+        raise MapUnavailableError(f"argo_map_server is not importable: {exc}") from exc
+    try:
+        return ArgoverseMap.load(path)
+    except Exception as exc:
+        raise MapUnavailableError(f"{path}: cannot load the HD map ({exc})") from exc
+
+
+def tracker_map_for(argo_map: Any, city_name: str | None, cfg: TrackerConfig) -> TiledMap:
+    names = list(getattr(argo_map, "city_names", []))
+    city = city_name if city_name in names else (None if len(names) <= 1 else city_name)
+    return local_tracker_map(argo_map, city, driveable_margin_m=cfg.roi.driveable_margin_m)
+
+
+def load_config(path: Path | None) -> TrackerConfig:
+    cfg = TrackerConfig()
+    if path is None:
+        return cfg
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise EvaluationError(f"{path}: cannot read the tracker config ({exc})") from exc
+    if isinstance(data, dict) and len(data) == 1:  # ROS 2 params file: <node>: ros__parameters: ...
+        (only,) = data.values()
+        if isinstance(only, dict) and "ros__parameters" in only:
+            data = only["ros__parameters"]
+    flat = {k: v for k, v in _flatten(data).items() if k.split(".")[0] in TrackerConfig.__dataclass_fields__}
+    cfg.update_flat(flat)
+    return cfg
+
+
+def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def run_all(
+    logs: list[Any], maps: list[Any], cfg: TrackerConfig, classes: list[str], max_sweeps: int | None
+) -> list[LogRun]:
+    runs = []
+    for log, argo_map in zip(logs, maps):
+        tmap = tracker_map_for(argo_map, log.city_name, cfg) if argo_map is not None else None
+        runs.append(run_log(log, Tracker(cfg, tmap), classes, max_sweeps))
+    return runs
+
+
+def metrics_json(results: dict[str, RangeMetrics], runs: list[LogRun]) -> dict[str, Any]:
+    steps = np.concatenate([np.asarray(r.step_ms) for r in runs]) if runs else np.zeros(0)
+    return {
+        "ranges": {k: {m: _num(v.values[m]) for m in METRIC_KEYS} for k, v in results.items()},
+        "timing_ms": {
+            "p50": _num(float(np.percentile(steps, 50))) if len(steps) else None,
+            "p99": _num(float(np.percentile(steps, 99))) if len(steps) else None,
+        },
+        "n_logs": len(runs),
+        "n_sweeps": int(sum(len(r.frames) for r in runs)),
+    }
+
+
+def _num(v: float) -> float | int | None:
+    if isinstance(v, int | np.integer):
+        return int(v)
+    return None if not math.isfinite(float(v)) else round(float(v), 4)
+
+
+def _fmt(v: Any, digits: int = 2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
+
+
+def table2(results: dict[str, RangeMetrics], title: str) -> str:
+    head = [
+        "Range",
+        "MOTA",
+        "MOTP-D",
+        "MOTP-O",
+        "MOTP-I",
+        "IDF1",
+        "MT(%)",
+        "ML(%)",
+        "#FP",
+        "#FN",
+        "IDsw",
+        "#Frag",
+        "GT",
+        "IDsw/100trk",
+    ]
+    rows = [head]
+    for k, r in results.items():
+        v = r.values
+        rows.append(
+            [
+                f"{k} m",
+                _fmt(v["MOTA"], 1),
+                _fmt(v["MOTP_D"]),
+                _fmt(v["MOTP_O"], 1),
+                _fmt(v["MOTP_I"]),
+                _fmt(v["IDF1"], 1),
+                _fmt(v["MT"], 1),
+                _fmt(v["ML"], 1),
+                str(v["FP"]),
+                str(v["FN"]),
+                str(v["IDSW"]),
+                str(v["FRAG"]),
+                str(v["GT"]),
+                _fmt(r.idsw_per_100_tracks),
+            ]
+        )
+    return _render(title, rows)
+
+
+def _render(title: str, rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [title]
+    for n, r in enumerate(rows):
+        lines.append("  ".join(c.rjust(w) for c, w in zip(r, widths)))
+        if n == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def table3(ablation: dict[tuple[str, str], dict[str, RangeMetrics]], ranges: list[str]) -> str:
+    head = ["Lane snap", "Ground removal"] + [f"MOTA@{r}" for r in ranges] + [f"MOTP-O@{r}" for r in ranges]
+    rows = [head]
+    for (snap, ground), res in ablation.items():
+        rows.append(
+            [snap, "map" if ground == "map" else "plane fitting"]
+            + [_fmt(res[r].values["MOTA"], 1) for r in ranges]
+            + [_fmt(res[r].values["MOTP_O"], 1) for r in ranges]
+        )
+    return _render("Table 3 (ablation): lane-direction snapping x ground removal", rows)
+
+
+def write_plots(out_dir: Path, runs: list[LogRun], results: dict[str, RangeMetrics]) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for n, run in enumerate(runs):
+        fig, ax = plt.subplots(figsize=(8, 8))
+        ego = np.array([f.ego_xy for f in run.frames])
+        gt_tr: dict[str, list] = {}
+        hyp_tr: dict[str, list] = {}
+        for f in run.frames:
+            for o in f.gt:
+                gt_tr.setdefault(o.track_id, []).append(o.center_m[:2])
+            for o in f.hyp:
+                hyp_tr.setdefault(o.track_id, []).append(o.center_m[:2])
+        for pts in gt_tr.values():
+            p = np.array(pts)
+            ax.plot(p[:, 0], p[:, 1], "-", color="0.6", lw=3, alpha=0.6)
+        cmap = plt.get_cmap("tab20")
+        for i, pts in enumerate(hyp_tr.values()):
+            p = np.array(pts)
+            ax.plot(p[:, 0], p[:, 1], ".-", color=cmap(i % 20), lw=1, ms=3)
+        if len(ego):
+            ax.plot(ego[:, 0], ego[:, 1], "k--", lw=1.5, label="ego")
+        ax.plot([], [], "-", color="0.6", lw=3, label="ground truth")
+        ax.plot([], [], ".-", color=cmap(0), label="tracks")
+        ax.set_aspect("equal")
+        ax.set_xlabel("city x (m)")
+        ax.set_ylabel("city y (m)")
+        ax.set_title(f"BEV tracks vs ground truth: {Path(run.log_id).name}")
+        ax.legend(loc="best")
+        path = out_dir / f"bev_{n:02d}_{Path(run.log_id).name[:40]}.png"
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        written.append(path)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    rng = [float(k) for k in results]
+    for ax, key, label in zip(axes, ("MOTA", "IDF1", "MOTP_D"), ("MOTA (%)", "IDF1 (%)", "MOTP-D (m)")):
+        ax.plot(rng, [results[k].values[key] for k in results], "o-")
+        ax.set_xlabel("range from ego (m)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("Tracking metrics vs range")
+    path = out_dir / "metrics_vs_range.png"
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    written.append(path)
+    return written
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="argo-eval-tracking", description=__doc__.split("\n\n")[0])
+    p.add_argument("--logs", nargs="+", required=True, type=Path, help="AV1 tracking / AV2 sensor log dirs")
+    p.add_argument("--map", type=Path, default=None, help="HD map path (default: each log's <log>/map)")
+    p.add_argument("--classes", nargs="+", default=["VEHICLE"], help="evaluated classes (AV1 names)")
+    p.add_argument("--ranges", nargs="+", type=float, default=[30.0, 50.0, 100.0])
+    p.add_argument("--ground", choices=("map", "plane"), default=None)
+    p.add_argument("--lane-snap", choices=("on", "off"), default=None)
+    p.add_argument("--ablation", action="store_true", help="also run Table 3 (snap Y/N x map/plane)")
+    p.add_argument("--out", type=Path, required=True, help="metrics.json")
+    p.add_argument("--plots", type=Path, default=None, help="write PNGs here")
+    p.add_argument(
+        "--config", type=Path, default=None, help="tracker params (ROS 2 params file or flat YAML)"
+    )
+    p.add_argument("--max-sweeps", type=int, default=None, help="first N sweeps of each log")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        from argo_log_player.core import open_log
+
+        logs = [open_log(p) for p in args.logs]
+        for p, log in zip(args.logs, logs):
+            if not log.has_labels:
+                raise EvaluationError(f"{p}: log has no labels to evaluate against")
+        shared_map = load_map(args.map) if args.map is not None else None
+        maps = []
+        for p in args.logs:
+            if shared_map is not None:
+                maps.append(shared_map)
+            elif (p / "map").is_dir():
+                maps.append(load_map(p / "map"))
+            else:
+                raise EvaluationError(f"{p}: no --map given and the log has no map/ folder")
+        cfg = load_config(args.config)
+        if args.ground is not None:
+            cfg.ground.method = args.ground
+        if args.lane_snap is not None:
+            cfg.orientation.lane_snap = args.lane_snap == "on"
+        cfg.validate()
+        runs = run_all(logs, maps, cfg, args.classes, args.max_sweeps)
+        results = evaluate([r.frames for r in runs], args.ranges)
+    except (TrackerError, OSError) as exc:
+        print(f"argo-eval-tracking: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # log reader / map errors from the other packages
+        print(f"argo-eval-tracking: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    out = metrics_json(results, runs)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2))
+    snap = "Y" if cfg.orientation.lane_snap else "N"
+    print(
+        table2(
+            results,
+            f"Table 2: {', '.join(args.classes)} tracking, {out['n_logs']} logs, {out['n_sweeps']} sweeps "
+            f"(lane snap {snap}, ground {cfg.ground.method}); step p50 {_fmt(out['timing_ms']['p50'], 1)} ms, "
+            f"p99 {_fmt(out['timing_ms']['p99'], 1)} ms",
+        )
+    )
+    if args.ablation:
+        ablation: dict[tuple[str, str], dict[str, RangeMetrics]] = {}
+        for snap_row, ground in ABLATION_ROWS:
+            c = load_config(args.config)
+            c.ground.method = ground
+            c.orientation.lane_snap = snap_row == "Y"
+            c.validate()
+            r = run_all(logs, maps, c, args.classes, args.max_sweeps)
+            ablation[(snap_row, ground)] = evaluate([x.frames for x in r], args.ranges)
+        keys = list(results)
+        print()
+        print(table3(ablation, keys))
+        abl_path = args.out.with_name(args.out.stem + "_ablation.json")
+        abl_path.write_text(
+            json.dumps(
+                [
+                    {
+                        "lane_snap": s,
+                        "ground": g,
+                        "ranges": {k: {m: _num(v.values[m]) for m in METRIC_KEYS} for k, v in res.items()},
+                    }
+                    for (s, g), res in ablation.items()
+                ],
+                indent=2,
+            )
+        )
+        print(f"ablation -> {abl_path}")
+    if args.plots is not None:
+        for path in write_plots(args.plots, runs, results):
+            print(f"plot -> {path}")
+    print(f"metrics -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
