@@ -1,8 +1,8 @@
 """``argo-log2bag LOG_DIR OUT_BAG``: convert an Argoverse log to a rosbag2 (MCAP by default, metadata v9).
 
 The bag has the topics, types, QoS and exact message bytes of ``log_player_node`` (the same
-``frame_to_serialized``), written through rosbags. Reading and conversion run on a reader thread
-(the replay engine at rate 0) while the main path writes. Atomic: the bag is written under a
+``frame_to_serialized``), written through rosbags. Reading, conversion and serialization run on a
+reader thread feeding a bounded queue while the calling thread writes. Atomic: the bag is written under a
 hidden temporary directory beside OUT_BAG and renamed into place only when complete, so a killed
 conversion never leaves a bag that looks finished.
 """
@@ -10,6 +10,7 @@ conversion never leaves a bag that looks finished.
 from __future__ import annotations
 
 import argparse
+import queue
 import shutil
 import sys
 import tempfile
@@ -31,8 +32,8 @@ from argo_log_player.conversions import (
     topic_specs,
     typestore,
 )
-from argo_log_player.core import LogPlayerError, open_log
-from argo_log_player.core.replay import SENSOR_GROUPS, Event, Replayer, ReplayPlan, select_streams
+from argo_log_player.core import FrameReadError, LogPlayerError, open_log
+from argo_log_player.core.replay import SENSOR_GROUPS, Event, ReplayPlan, load_frame, select_streams
 from argo_log_player.qos import QOS_PROFILES, to_bag_qos
 
 
@@ -88,7 +89,6 @@ def convert(
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     counts: dict[str, int] = {}
     payload = 0
-    failure: list[BaseException] = []
     t0 = time.perf_counter()
     try:
         with Writer(tmp_bag, version=9, storage_plugin=plugin) as writer:
@@ -117,49 +117,60 @@ def convert(
                     serialize(static_tf_msg(log.calibration, plan.start_ns, frames)),
                 )
 
-            def sink(event: Event, item: list[tuple[str, bytes]]) -> None:
-                ts = event.timestamp_ns
-                if publish_clock and ts != last_clock[0]:
-                    write(names.clock, ts, serialize(clock_msg(ts)))
-                    last_clock[0] = ts
-                for topic, data in item:
-                    write(topic, ts, data)
-                bar.update(1)
-                if bar.n % 64 == 0:
-                    bar.set_postfix_str(f"{payload / 1e6 / max(time.perf_counter() - t0, 1e-9):.0f} MB/s")
+            # Reader thread: load + convert + serialize into a bounded queue; this thread writes
+            # (sqlite3 connections must stay on the thread that opened them).
+            items: queue.Queue[tuple[Event, list[tuple[str, bytes]]] | None] = queue.Queue(maxsize=32)
+            stop = threading.Event()
+            skipped = 0
 
-            def on_warning(text: str) -> None:
-                bar.write(f"warning: {text}", file=sys.stderr)
-
-            replayer: Replayer[list[tuple[str, bytes]]] = Replayer(
-                log,
-                plan,
-                lambda frame: frame_to_serialized(frame, log, names, frames),
-                sink,
-                rate=0.0,
-                queue_size=32,
-                on_warning=on_warning,
-            )
-
-            def guarded_sink(event: Event, item: list[tuple[str, bytes]]) -> None:
+            def read() -> None:
+                nonlocal skipped
                 try:
-                    sink(event, item)
-                except BaseException as exc:  # a write error must abort the conversion
-                    failure.append(exc)
-                    threading.Thread(target=replayer.stop, daemon=True).start()
+                    for i in range(len(plan)):
+                        if stop.is_set():
+                            return
+                        event = plan.event(i)
+                        try:
+                            item = frame_to_serialized(load_frame(log, event), log, names, frames)
+                        except (FrameReadError, KeyError, ValueError, OSError) as exc:
+                            skipped += 1
+                            bar.write(
+                                f"warning: skipped {event.kind_name} frame at {event.timestamp_ns}: {exc}",
+                                file=sys.stderr,
+                            )
+                            continue
+                        while not stop.is_set():
+                            try:
+                                items.put((event, item), timeout=0.1)
+                                break
+                            except queue.Full:
+                                continue
+                finally:
+                    while not stop.is_set():
+                        try:
+                            items.put(None, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
 
-            replayer._publish = guarded_sink  # the engine's publish path is our bag writer
-            replayer.start()
+            reader = threading.Thread(target=read, name="log2bag_reader", daemon=True)
+            reader.start()
             try:
-                while not replayer.wait(0.2):
-                    pass
-            except BaseException:
-                replayer.stop()
-                raise
-            bar.close()
-            if failure:
-                raise failure[0]
-            skipped = replayer.stats.skipped
+                while (got := items.get()) is not None:
+                    event, item = got
+                    ts = event.timestamp_ns
+                    if publish_clock and ts != last_clock[0]:
+                        write(names.clock, ts, serialize(clock_msg(ts)))
+                        last_clock[0] = ts
+                    for topic, data in item:
+                        write(topic, ts, data)
+                    bar.update(1)
+                    if bar.n % 64 == 0:
+                        bar.set_postfix_str(f"{payload / 1e6 / max(time.perf_counter() - t0, 1e-9):.0f} MB/s")
+            finally:
+                stop.set()
+                reader.join(5.0)
+                bar.close()
         wall = time.perf_counter() - t0
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
