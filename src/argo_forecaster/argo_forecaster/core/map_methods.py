@@ -99,6 +99,7 @@ class CurvilinearIndex:
                     return cls(z["features"], z["future_da"], z["future_do"])
             except (OSError, ValueError, KeyError) as exc:
                 warnings.warn(f"{cache_path}: unreadable cache ({exc}), recomputing", stacklevel=2)
+        _prefetch(map_api, seqs)
         feats, das, dos = [], [], []
         for s in seqs:
             full = np.concatenate([s.scene.agent.xy, s.gt_future_xy])
@@ -125,6 +126,20 @@ class CurvilinearIndex:
             except OSError as exc:
                 warnings.warn(f"{cache_path}: cannot write cache ({exc})", stacklevel=2)
         return index
+
+
+def _prefetch(map_api: Any, seqs: SeqT[Sequence], chunk: int = 64) -> None:
+    """Maps answered by a batched service (``prefetch(trajs, city, n)``) get the full training
+    trajectories in a few batched requests instead of one request each."""
+    prefetch = getattr(map_api, "prefetch", None)
+    if prefetch is None:
+        return
+    by_city: dict[str, list[NDArrayFloat]] = {}
+    for s in seqs:
+        by_city.setdefault(s.scene.city_name, []).append(np.concatenate([s.scene.agent.xy, s.gt_future_xy]))
+    for city, trajs in by_city.items():
+        for i in range(0, len(trajs), chunk):
+            prefetch(trajs[i : i + chunk], city, ORACLE_CANDIDATES)
 
 
 def _oracle_frame(map_api: Any, full_xy: NDArrayFloat, city: str) -> tuple[NDArrayFloat, NDArrayFloat] | None:

@@ -1,0 +1,326 @@
+"""``forecaster_node``: K forecasts for the live tracks, at a fixed rate.
+
+Subscribes argo_msgs/TrackedObjectArray (``input_topic``), keeps a bounded ``history_s`` history
+per track in the ``map`` frame (other frames through /tf), and at ``rate_hz`` forecasts ``k``
+trajectories for every track of a wanted class seen in the newest frame with enough history.
+Publishes argo_msgs/ForecastArray on ``forecasts_topic`` (time_step 0.1 s, probabilities, most
+probable first) and a visualization_msgs/MarkerArray on ``markers_topic``.
+
+The map: a local ``map_path`` (``ArgoverseMap.load``), or else the map server's services under
+``map_service_prefix`` (``get_candidate_centerlines``, batched once per tick for all tracks, and
+``filter_points`` for the driveable-area test of ``nn_map_prune``). A clock that jumps backwards
+(a replay looping) resets the histories; vanished tracks are dropped after ``track_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
+
+from argo_common.ros.conversions import time_to_ns, transform_to_se3
+from argo_common.ros.qos import RELIABLE_QOS
+from argo_forecaster.conversions import (
+    forecast_array_msg,
+    forecast_to_msg,
+    forecasts_to_markers,
+    tracked_objects_to_arrays,
+)
+from argo_forecaster.core.live import VEHICLE_CLASSES, LiveConfig, TrackHistories, TransformBuffer
+from argo_forecaster.core.registry import MAP_METHODS, get_forecaster
+from argo_forecaster.core.types import TIME_STEP_S
+from argo_forecaster.errors import ForecasterError
+from argo_msgs.msg import ForecastArray, TrackedObjectArray
+from argo_msgs.srv import FilterPoints, GetCandidateCenterlines
+
+PARAMS: dict[str, tuple[Any, str]] = {
+    "input_topic": (
+        "/argo/tracker/objects",
+        "argo_msgs/TrackedObjectArray to forecast (tracker or ground truth)",
+    ),
+    "forecasts_topic": ("/argo/forecaster/forecasts", "argo_msgs/ForecastArray output"),
+    "markers_topic": ("/argo/forecaster/markers", "visualization_msgs/MarkerArray output (polylines)"),
+    "method": ("nn_map_prune", "forecasting method (argo-eval-forecasting --method names)"),
+    "k": (6, "number of forecasts per track"),
+    "rate_hz": (10.0, "forecasting rate"),
+    "map_path": ("", "local map (ArgoverseMap.load); empty: use the map server's services"),
+    "map_service_prefix": ("/argo/map_server", "namespace of the map server's services"),
+    "service_timeout_s": (0.5, "timeout of one map service call"),
+    "city_name": ("", "city of the tracks (PIT, MIA); empty: the local map's only city"),
+    "train_data": ("", "training CSV dir of the NN methods (train split); empty: the real dev data"),
+    "models_dir": ("models", "trained learned methods (make models)"),
+    "map_frame": ("map", "frame the histories and forecasts are kept in"),
+    "history_s": (2.0, "history kept per track (s)"),
+    "min_history_points": (5, "forecast only tracks with at least this many points"),
+    "track_timeout_s": (1.0, "drop a track not seen for this long (s)"),
+    "max_tracks": (512, "bound on the tracks kept"),
+    "classes": (list(VEHICLE_CLASSES), "AV1 classes to forecast"),
+}
+
+
+class ServiceMap:
+    """The map API subset the methods use, answered by the map server's services.
+
+    ``prefetch`` asks candidate centerlines for every agent of a tick in one batched request;
+    ``get_candidate_centerlines_for_traj`` then answers from it (keyed by the trajectory's last
+    point), with a single request on a miss."""
+
+    def __init__(self, node: Node, prefix: str, timeout_s: float, city_name: str) -> None:
+        group = ReentrantCallbackGroup()
+        self.node = node
+        self.cand = node.create_client(
+            GetCandidateCenterlines, f"{prefix}/get_candidate_centerlines", callback_group=group
+        )
+        self.filt = node.create_client(FilterPoints, f"{prefix}/filter_points", callback_group=group)
+        self.timeout_s = timeout_s
+        self.city_names = [city_name] if city_name else []
+        self.default_city = city_name
+        self._cache: dict[tuple[float, float], list[np.ndarray]] = {}
+
+    def _call(self, client: Any, request: Any) -> Any:
+        if not client.service_is_ready():
+            self.node.get_logger().warn(
+                f"map service {client.srv_name} not available", throttle_duration_sec=5.0
+            )
+            return None
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(self.timeout_s):
+            client.remove_pending_request(future)
+            self.node.get_logger().warn(f"map service {client.srv_name} timed out", throttle_duration_sec=5.0)
+            return None
+        resp = future.result()
+        if resp is None or not resp.success:
+            msg = resp.message if resp is not None else "no response"
+            self.node.get_logger().warn(
+                f"map service {client.srv_name} failed: {msg}", throttle_duration_sec=5.0
+            )
+            return None
+        return resp
+
+    @staticmethod
+    def _key(traj: np.ndarray) -> tuple[float, float]:
+        return (round(float(traj[-1, 0]), 3), round(float(traj[-1, 1]), 3))
+
+    def prefetch(self, trajs: list[np.ndarray], city_name: str, max_candidates: int) -> None:
+        if len(self._cache) > 4096:
+            self._cache.clear()
+        if not trajs:
+            return
+        req = GetCandidateCenterlines.Request()
+        req.city_name = city_name
+        lengths = [len(t) for t in trajs]
+        allp = np.concatenate(trajs)
+        req.x, req.y = allp[:, 0].tolist(), allp[:, 1].tolist()
+        req.traj_offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.uint32).tolist()
+        req.max_candidates = int(max_candidates)
+        resp = self._call(self.cand, req)
+        if resp is None or len(resp.offsets) != len(trajs) + 1:
+            return
+        for j, traj in enumerate(trajs):
+            if resp.valid and not resp.valid[j]:
+                continue
+            lines = []
+            for c in resp.candidates[resp.offsets[j] : resp.offsets[j + 1]]:
+                lines.append(np.array([[p.x, p.y] for p in c.points], dtype=np.float64).reshape(-1, 2))
+            self._cache[self._key(traj)] = lines
+
+    def get_candidate_centerlines_for_traj(
+        self, traj_xy: np.ndarray, max_candidates: int = 6, city_name: str | None = None, **_: Any
+    ) -> list[np.ndarray]:
+        traj = np.asarray(traj_xy, dtype=np.float64)
+        key = self._key(traj)
+        if key not in self._cache:
+            self.prefetch([traj], city_name or self.default_city, max_candidates)
+            if key not in self._cache:
+                return []
+        return self._cache[key][:max_candidates]
+
+    def get_raster_layer_points_boolean(
+        self, points: np.ndarray, layer: str, city_name: str | None = None
+    ) -> np.ndarray:
+        pts = np.asarray(points, dtype=np.float64)
+        req = FilterPoints.Request()
+        req.city_name = city_name or self.default_city
+        req.mode = (
+            FilterPoints.Request.MODE_NON_DRIVEABLE
+            if layer == "driveable_area"
+            else FilterPoints.Request.MODE_ROI
+        )
+        req.x, req.y = pts[:, 0].tolist(), pts[:, 1].tolist()
+        resp = self._call(self.filt, req)
+        if resp is None or len(resp.keep) != len(pts):
+            return np.ones(len(pts), dtype=bool)  # unknown: do not prune
+        return np.asarray(resp.keep, dtype=bool)
+
+
+class ForecasterNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("forecaster_node", **kwargs)
+        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
+             for name, (default, desc) in PARAMS.items()}  # fmt: skip
+        self.p = p
+        self.histories = TrackHistories(
+            LiveConfig(
+                history_s=float(p["history_s"]),
+                min_history_points=int(p["min_history_points"]),
+                track_timeout_s=float(p["track_timeout_s"]),
+                max_tracks=int(p["max_tracks"]),
+                classes=tuple(str(c).upper() for c in p["classes"]),
+            )
+        )
+        self.tf = TransformBuffer(parent=str(p["map_frame"]))
+        self.method = str(p["method"])
+        self.k = int(p["k"])
+        self.city_name = str(p["city_name"])
+        self.map_api: Any = None
+        self.service_map: ServiceMap | None = None
+        if p["map_path"]:
+            from argo_forecaster.evaluate import load_map
+
+            self.map_api = load_map(str(p["map_path"]))
+            if not self.city_name and len(self.map_api.city_names) == 1:
+                self.city_name = self.map_api.city_names[0]
+        elif self.method in MAP_METHODS:
+            self.service_map = ServiceMap(
+                self, str(p["map_service_prefix"]), float(p["service_timeout_s"]), self.city_name
+            )
+            self.map_api = self.service_map
+        self.forecaster: Any = None
+        if self.service_map is None:
+            self.forecaster = self._build_forecaster()
+        else:  # fitted on the first tick, when the executor can answer the map services
+            self.get_logger().info(f"{self.method}: fitted through the map services on the first tick")
+        self._lock = threading.Lock()
+        self._new_data = False
+        self.n_published = 0
+        self.last_forecast_ms = 0.0
+        data_group = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(
+            TrackedObjectArray,
+            str(p["input_topic"]),
+            self._on_objects,
+            RELIABLE_QOS,
+            callback_group=data_group,
+        )
+        self.create_subscription(TFMessage, "/tf", self._on_tf, 100, callback_group=data_group)
+        self.pub = self.create_publisher(ForecastArray, str(p["forecasts_topic"]), RELIABLE_QOS)
+        self.markers = self.create_publisher(MarkerArray, str(p["markers_topic"]), RELIABLE_QOS)
+        self.create_timer(
+            1.0 / float(p["rate_hz"]), self._tick, callback_group=MutuallyExclusiveCallbackGroup()
+        )
+        self.get_logger().info(
+            f"forecasting {self.k} modes with {self.method} at {p['rate_hz']} Hz from {p['input_topic']}"
+            + (f" (map {p['map_path']})" if p["map_path"] else "")
+        )
+
+    def _build_forecaster(self) -> Any:
+        return get_forecaster(
+            self.method,
+            map=self.map_api,
+            models_dir=str(self.p["models_dir"]),
+            train_data=str(self.p["train_data"]) or None,
+        )
+
+    def _on_tf(self, msg: TFMessage) -> None:
+        for t in msg.transforms:
+            self.tf.add(
+                t.header.frame_id, t.child_frame_id, time_to_ns(t.header.stamp) * 1e-9, transform_to_se3(t)
+            )
+
+    def _on_objects(self, msg: TrackedObjectArray) -> None:
+        try:
+            ids, labels, xyz, oids = tracked_objects_to_arrays(msg)
+            stamp_s = time_to_ns(msg.header.stamp) * 1e-9
+            frame = msg.header.frame_id or self.tf.parent
+            if frame != self.tf.parent and len(ids):
+                parent_SE3_frame = self.tf.lookup(frame, stamp_s)
+                if parent_SE3_frame is None:
+                    self.get_logger().warn(
+                        f"no transform {self.tf.parent} -> {frame} at {stamp_s:.3f}: frame dropped",
+                        throttle_duration_sec=5.0,
+                    )
+                    return
+                xyz = parent_SE3_frame.transform_points(xyz)
+            with self._lock:
+                if self.histories.update(stamp_s, ids, labels, xyz, oids):
+                    self.get_logger().info("clock jumped backwards: track histories reset")
+                    self.tf.clear()
+                self._new_data = True
+        except (ValueError, IndexError) as exc:
+            self.get_logger().error(f"bad TrackedObjectArray dropped: {exc}", throttle_duration_sec=5.0)
+
+    def _tick(self) -> None:
+        with self._lock:
+            if not self._new_data:
+                return
+            self._new_data = False
+            scenes = self.histories.scenes(self.city_name)
+            newest = self.histories.newest_s
+        if not scenes or newest is None:
+            return
+        if self.forecaster is None:
+            try:
+                self.forecaster = self._build_forecaster()
+            except (ForecasterError, ValueError, FileNotFoundError) as exc:
+                self.get_logger().error(f"cannot build {self.method}: {exc}", throttle_duration_sec=10.0)
+                return
+        t0 = time.perf_counter()
+        if self.service_map is not None:
+            from argo_forecaster.core.features import resample_uniform
+            from argo_forecaster.core.types import OBS_LEN
+
+            trajs = [
+                sc.agent.xy
+                if len(sc.agent.xy) == OBS_LEN
+                else resample_uniform(sc.agent.timestamps_s, sc.agent.xy, OBS_LEN)
+                for _, sc, _, _, _ in scenes
+            ]
+            self.service_map.prefetch(trajs, self.city_name, max(self.k, 6))
+        out = []
+        for tid, scene, z, oid, label in scenes:
+            try:
+                fc = self.forecaster.predict(scene, self.k)
+            except (ForecasterError, ValueError, KeyError) as exc:
+                self.get_logger().error(f"track {tid}: forecast failed: {exc}", throttle_duration_sec=5.0)
+                continue
+            out.append(forecast_to_msg(tid, oid, label, fc.top_k(self.k), z, TIME_STEP_S))
+        self.last_forecast_ms = (time.perf_counter() - t0) * 1000.0
+        msg = forecast_array_msg(round(newest * 1e9), self.tf.parent, self.method, out)
+        self.pub.publish(msg)
+        self.markers.publish(forecasts_to_markers(msg))
+        self.n_published += 1
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ForecasterNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ForecasterError, FileNotFoundError) as exc:
+        print(f"forecaster_node: {exc}", file=sys.stderr)
+        raise SystemExit(1) from exc
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

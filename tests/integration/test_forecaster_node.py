@@ -1,0 +1,242 @@
+"""forecaster_node on real rclpy (loopback DDS), fed by a replayed real forecasting CSV."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import Point
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from visualization_msgs.msg import MarkerArray
+
+from argo_common.core.forecasting_csv import read_forecasting_csv
+from argo_common.core.objects import ObjectState
+from argo_common.ros.conversions import objects_to_array_msg
+from argo_common.ros.qos import RELIABLE_QOS
+from argo_forecaster.core.data import split_files
+from argo_forecaster.core.metrics import fde
+from argo_forecaster.node import ForecasterNode
+from argo_msgs.msg import Centerline, ForecastArray, TrackedObjectArray
+from argo_msgs.srv import FilterPoints, GetCandidateCenterlines
+
+pytestmark = pytest.mark.ros
+SAMPLE = "3700"
+
+
+class Spinner:
+    """One MultiThreadedExecutor spinning the nodes in a background thread (the node calls map
+    services from its timer, so it needs more than one thread)."""
+
+    def __init__(self, nodes) -> None:
+        self.executor = MultiThreadedExecutor(num_threads=4)
+        for n in nodes:
+            self.executor.add_node(n)
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # executor shut down under us at teardown
+            pass
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
+
+
+def wait_for(predicate, timeout_s: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+def csv_frames(path: Path) -> list[tuple[int, TrackedObjectArray]]:
+    """The CSV as TrackedObjectArray frames (map frame, every object a VEHICLE)."""
+    table = read_forecasting_csv(path)
+    frames = []
+    for t in table.unique_timestamps():
+        sel = table.timestamps_s == t
+        objs = [
+            ObjectState(track_id=str(tid), label_class="VEHICLE", center_m=np.array([x, y, 0.0]),
+                        yaw_rad=0.0, size_m=np.array([4.5, 2.0, 1.6]))
+            for tid, (x, y) in zip(table.track_ids[sel], table.xy[sel], strict=True)
+        ]  # fmt: skip
+        ns = round(t * 1e9)
+        frames.append((ns, objects_to_array_msg(objs, "map", ns)))
+    return frames
+
+
+@pytest.fixture(scope="module")
+def train_dir(argoverse_data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """60 real training CSVs, linked (not copied) into a temporary directory."""
+    d = tmp_path_factory.mktemp("train")
+    for f in split_files(argoverse_data / "av1" / "forecasting" / "dev", "train")[:60]:
+        (d / f.name).symlink_to(f)
+    return d
+
+
+def make_node(**params) -> ForecasterNode:
+    return ForecasterNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+class Listener:
+    def __init__(self, node) -> None:
+        self.forecasts: list[ForecastArray] = []
+        self.markers: list[MarkerArray] = []
+        node.create_subscription(
+            ForecastArray, "/argo/forecaster/forecasts", self.forecasts.append, RELIABLE_QOS
+        )
+        node.create_subscription(MarkerArray, "/argo/forecaster/markers", self.markers.append, RELIABLE_QOS)
+        self.pub = node.create_publisher(TrackedObjectArray, "/argo/tracker/objects", RELIABLE_QOS)
+
+
+def replay(listener: Listener, frames, period_s: float = 0.01) -> None:
+    assert wait_for(lambda: listener.pub.get_subscription_count() > 0, 10.0)
+    for _, msg in frames:
+        listener.pub.publish(msg)
+        time.sleep(period_s)
+
+
+def test_forecasts_for_a_replayed_csv(argoverse_data: Path, train_dir: Path, ros_node) -> None:
+    path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
+    table = read_forecasting_csv(path)
+    agent = table.track_id_of("AGENT")
+    agent_ts, agent_xy = table.track(agent)
+    node = make_node(method="nn_map_prune", map_path=str(argoverse_data / "av1" / "maps" / "centerlines"),
+                     city_name=table.city_name, train_data=str(train_dir))  # fmt: skip
+    listener = Listener(ros_node)
+    spinner = Spinner([node, ros_node])
+    try:
+        frames = [f for f in csv_frames(path) if f[0] <= round(agent_ts[19] * 1e9)]
+        replay(listener, frames)
+
+        def got_agent() -> bool:
+            return any(any(f.track_id == agent for f in m.forecasts) and
+                       m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 >= agent_ts[19] - 1e-6
+                       for m in listener.forecasts)  # fmt: skip
+
+        assert wait_for(got_agent, 15.0)
+        msg = next(m for m in reversed(listener.forecasts) if any(f.track_id == agent for f in m.forecasts))
+        assert msg.method == "nn_map_prune" and msg.header.frame_id == "map"
+        fc = next(f for f in msg.forecasts if f.track_id == agent)
+        assert len(fc.trajectories) == 6
+        probs = np.array([t.probability for t in fc.trajectories])
+        assert probs.sum() == pytest.approx(1.0, abs=1e-5) and np.all(np.diff(probs) <= 1e-7)
+        assert all(len(t.path) == 30 and t.time_step.nanosec == 100_000_000 for t in fc.trajectories)
+        trajs = np.array([[[p.position.x, p.position.y] for p in t.path] for t in fc.trajectories])
+        # the most probable forecast continues from the agent's last observed point (the paper's NN
+        # matches whole normalised trajectories, so far neighbours may start elsewhere) and one
+        # forecast ends close to the truth
+        assert np.linalg.norm(trajs[0, 0] - agent_xy[19]) < 5.0
+        assert fde(trajs, agent_xy[20:]).min() < 6.0
+        assert wait_for(lambda: len(listener.markers) > 0, 5.0)
+        assert any(m.type == m.LINE_STRIP and len(m.points) == 30 for m in listener.markers[-1].markers)
+        # bounded history: about 2 s per track
+        assert max(len(h.t) for h in node.histories.tracks.values()) <= 21
+    finally:
+        spinner.close()
+        node.destroy_node()
+
+
+def test_clock_jump_back_resets_and_vanished_tracks_drop(argoverse_data: Path, ros_node) -> None:
+    path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
+    node = make_node(method="const_vel", track_timeout_s=0.5, k=1)
+    listener = Listener(ros_node)
+    spinner = Spinner([node, ros_node])
+    try:
+        frames = csv_frames(path)
+        replay(listener, frames[:30])
+        assert wait_for(lambda: len(node.histories.tracks) > 0, 5.0)
+        n_before = len(node.histories.tracks)
+        assert node.histories.resets == 0
+        replay(listener, frames[:1])  # the replay loops: back to the first stamp
+        assert wait_for(lambda: node.histories.resets == 1, 5.0)
+        assert max(len(h.t) for h in node.histories.tracks.values()) == 1
+        assert len(node.histories.tracks) <= n_before
+        # an empty frame 1 s later: every track has vanished for longer than the timeout
+        empty = TrackedObjectArray()
+        empty.header.frame_id = "map"
+        t_ns = frames[0][0] + 1_000_000_000
+        empty.header.stamp.sec, empty.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+        listener.pub.publish(empty)
+        assert wait_for(lambda: len(node.histories.tracks) == 0, 5.0)
+    finally:
+        spinner.close()
+        node.destroy_node()
+
+
+def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node) -> None:
+    """No local map: candidate centerlines come from the map server's service, one batched
+    request per tick for every track (here a fake server drawing a line along each track)."""
+    requests: list[int] = []
+
+    def candidates(req, resp):
+        offs = list(req.traj_offsets) or [0, len(req.x)]
+        requests.append(len(offs) - 1)
+        x, y = np.asarray(req.x), np.asarray(req.y)
+        for j in range(len(offs) - 1):
+            a, b = offs[j], offs[j + 1]
+            p0, p1 = np.array([x[a], y[a]]), np.array([x[b - 1], y[b - 1]])
+            d = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-6)
+            line = [p0 - 50 * d, p0 + 200 * d]
+            resp.candidates.append(
+                Centerline(lane_ids=[j], points=[Point(x=float(q[0]), y=float(q[1])) for q in line])
+            )
+        resp.offsets = list(range(len(offs)))
+        resp.valid = [True] * (len(offs) - 1)
+        resp.success = True
+        return resp
+
+    def filt(req, resp):
+        resp.keep = [True] * len(req.x)
+        resp.valid = [True] * len(req.x)
+        resp.success = True
+        return resp
+
+    ros_node.create_service(GetCandidateCenterlines, "/argo/map_server/get_candidate_centerlines", candidates)
+    ros_node.create_service(FilterPoints, "/argo/map_server/filter_points", filt)
+    path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
+    table = read_forecasting_csv(path)
+    node = make_node(method="nn_map_prior_1g", city_name=table.city_name, train_data=str(train_dir),
+                     service_timeout_s=2.0)  # fmt: skip
+    listener = Listener(ros_node)
+    spinner = Spinner([node, ros_node])
+    try:
+        assert wait_for(lambda: node.service_map.cand.service_is_ready(), 10.0)
+        replay(listener, csv_frames(path)[:20])
+        assert wait_for(lambda: any(m.forecasts for m in listener.forecasts), 15.0)
+        msg = next(m for m in listener.forecasts if m.forecasts)
+        assert msg.method == "nn_map_prior_1g"
+        assert requests and max(requests) > 1  # several tracks in one request
+        assert all(len(f.trajectories) == 6 for f in msg.forecasts)
+    finally:
+        spinner.close()
+        node.destroy_node()
+
+
+def test_config_yaml_mirrors_the_declared_parameters(rclpy_session) -> None:
+    import yaml
+
+    from argo_forecaster.node import PARAMS
+
+    cfg = Path(__file__).resolve().parents[2] / "src" / "argo_forecaster" / "config" / "forecaster_node.yaml"
+    params = yaml.safe_load(cfg.read_text())["forecaster_node"]["ros__parameters"]
+    assert params == {k: v for k, (v, _) in PARAMS.items()}
+    node = make_node(method="const_vel")
+    try:
+        for name, (default, _) in PARAMS.items():
+            assert node.get_parameter(name).value == default, name
+            assert node.describe_parameters([name])[0].description
+    finally:
+        node.destroy_node()
