@@ -19,6 +19,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from argo_common.core.typing import NDArrayBool, NDArrayFloat
+from argo_map_server.core import MissingLayerError
 from argo_synth.core.errors import MapInputError
 
 ROI_DILATION_M = 5.0
@@ -123,10 +124,8 @@ class MapView:
         probe = np.zeros((1, 2))
         try:
             self._call("get_raster_layer_points_boolean", probe, "driveable_area")
-        except Exception as exc:  # the map raises its own MissingLayerError (a MapError)
-            if type(exc).__name__ in ("MissingLayerError", "MapError") or isinstance(exc, LookupError):
-                return False
-            raise
+        except MissingLayerError:
+            return False
         return True
 
     def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat:

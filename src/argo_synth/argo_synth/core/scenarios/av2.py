@@ -18,6 +18,8 @@ from scipy.spatial.transform import Rotation
 
 from argo_common.core.classes import to_av1_class
 from argo_common.core.se3 import SE3, quat_wxyz_to_xyzw
+from argo_log_player.core.poses import PoseTrajectory
+from argo_map_server.core import ArgoverseMap, MapError
 from argo_synth.core.errors import ScenarioError
 from argo_synth.core.mapview import MapView
 from argo_synth.core.raycast import Cuboids
@@ -73,15 +75,11 @@ def load_av2_scenario(
         map_dir = Path(map_path) if map_path is not None else root / "map"
         if not map_dir.exists():
             raise ScenarioError(f"{root}: no map/ directory and no --map given")
-        from argo_map_server.core import ArgoverseMap
-
         try:
             argo_map = ArgoverseMap.load(map_dir)
-        except Exception as exc:  # the map server's own MapError family
+        except (MapError, OSError) as exc:
             raise ScenarioError(f"{map_dir}: cannot load the map ({exc})") from exc
     view = MapView(argo_map)
-    from argo_log_player.core.poses import PoseTrajectory
-
     try:
         traj = PoseTrajectory.from_wxyz(
             poses["timestamp_ns"].astype(np.int64),
