@@ -1,0 +1,132 @@
+"""AV2 log map directory: ``log_map_archive_*.json`` + ground-height raster + its Sim(2)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from argo_common.core.typing import NDArrayFloat
+
+from .city_map import CityMap
+from .errors import MapFormatError
+from .lane_segment import LaneSegment
+from .polyline import centerline_from_boundaries, lane_width_for_city
+from .raster import RasterLayer, Sim2, rasterize_polygons
+
+#: av2-api ``ONLINE_RASTER_RESOLUTION_M``: drivable area / ROI are rasterised at 10 cm.
+AV2_RASTER_RESOLUTION_M = 0.1
+_CITY_RE = re.compile(r"____([A-Z]{3})_city_\d+")
+
+
+def is_av2_map_dir(path: Path) -> bool:
+    return path.is_dir() and any(path.glob("log_map_archive_*.json"))
+
+
+def _xyz(path: Path, pts: Any, what: str) -> NDArrayFloat:
+    try:
+        arr = np.array([[p["x"], p["y"], p.get("z", 0.0)] for p in pts], dtype=np.float64)
+    except (TypeError, KeyError) as exc:
+        raise MapFormatError(path, f"{what}: points must be objects with x, y[, z] ({exc})") from None
+    if arr.ndim != 2 or len(arr) < 2:
+        raise MapFormatError(path, f"{what}: needs at least 2 points, got {len(arr)}")
+    return arr
+
+
+def _opt_id(v: Any) -> int | None:
+    return None if v is None else int(v)
+
+
+def load_av2_map_dir(map_dir: Path, raster_resolution_m: float = AV2_RASTER_RESOLUTION_M) -> CityMap:
+    """Load one AV2 log map (the ``map/`` folder of a sensor / annotated log)."""
+    map_dir = Path(map_dir)
+    jsons = sorted(map_dir.glob("log_map_archive_*.json"))
+    if len(jsons) != 1:
+        raise MapFormatError(map_dir, f"expected one log_map_archive_*.json, found {len(jsons)}")
+    json_path = jsons[0]
+    m = _CITY_RE.search(json_path.name)
+    city = m.group(1) if m else "UNKNOWN"
+    try:
+        data = json.loads(json_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise MapFormatError(json_path, f"not readable JSON ({exc})") from None
+    if not isinstance(data, dict) or "lane_segments" not in data:
+        raise MapFormatError(json_path, "no 'lane_segments' object")
+    lanes: dict[int, LaneSegment] = {}
+    for key, ls in data["lane_segments"].items():
+        try:
+            lid = int(ls["id"])
+            left = _xyz(json_path, ls["left_lane_boundary"], f"lane {lid} left_lane_boundary")
+            right = _xyz(json_path, ls["right_lane_boundary"], f"lane {lid} right_lane_boundary")
+            lanes[lid] = LaneSegment(
+                id=lid,
+                centerline=centerline_from_boundaries(left, right),
+                polygon=np.concatenate([left, right[::-1]], axis=0),
+                is_intersection=bool(ls["is_intersection"]),
+                turn_direction="NONE",
+                has_traffic_control=False,
+                predecessors=[int(i) for i in ls.get("predecessors", [])],
+                successors=[int(i) for i in ls.get("successors", [])],
+                l_neighbor_id=_opt_id(ls.get("left_neighbor_id")),
+                r_neighbor_id=_opt_id(ls.get("right_neighbor_id")),
+                lane_type=str(ls.get("lane_type", "VEHICLE")),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, MapFormatError):
+                raise
+            raise MapFormatError(json_path, f"lane segment {key}: {exc!r}") from None
+    areas = []
+    for key, da in data.get("drivable_areas", {}).items():
+        areas.append(_xyz(json_path, da["area_boundary"], f"drivable area {key}")[:, :2])
+    driveable = None
+    if areas:
+        mask, affine = rasterize_polygons(areas, raster_resolution_m)
+        driveable = RasterLayer(mask, affine, fill_value=0)
+    ground = _load_ground_height(map_dir)
+    city_map = CityMap(
+        city_name=city,
+        lane_segments=lanes,
+        lane_width_m=lane_width_for_city(city),
+        driveable_area=driveable,
+        ground_height=ground,
+        source=map_dir,
+        has_topology=True,
+        drivable_area_polygons=areas,
+        pedestrian_crossings=_ped_crossings(json_path, data),
+    )
+    return city_map
+
+
+def _ped_crossings(path: Path, data: dict[str, Any]) -> list[NDArrayFloat]:
+    out = []
+    for key, pc in data.get("pedestrian_crossings", {}).items():
+        e1 = _xyz(path, pc["edge1"], f"pedestrian crossing {key} edge1")
+        e2 = _xyz(path, pc["edge2"], f"pedestrian crossing {key} edge2")
+        out.append(np.concatenate([e1, e2[::-1]], axis=0))
+    return out
+
+
+def _load_ground_height(map_dir: Path) -> RasterLayer | None:
+    npys = sorted(map_dir.glob("*_ground_height_surface____*.npy"))
+    if not npys:
+        return None
+    sims = sorted(map_dir.glob("*___img_Sim2_city.json"))
+    if len(sims) != 1:
+        raise MapFormatError(
+            map_dir, f"ground height raster without one *___img_Sim2_city.json ({len(sims)})"
+        )
+    try:
+        arr = np.load(npys[0])
+    except (OSError, ValueError) as exc:
+        raise MapFormatError(npys[0], f"not a readable .npy ({exc})") from None
+    if arr.ndim != 2:
+        raise MapFormatError(npys[0], f"ground height must be 2D, got {arr.shape}")
+    try:
+        sim = json.loads(sims[0].read_text())
+        sim2 = Sim2(R=np.asarray(sim["R"], dtype=np.float64), t=np.asarray(sim["t"]), s=float(sim["s"]))
+    except (OSError, json.JSONDecodeError, KeyError, ValueError) as exc:
+        raise MapFormatError(sims[0], f"bad Sim(2) JSON, need R (4), t (2), s ({exc})") from None
+    return RasterLayer(arr.astype(np.float32), sim2.affine, fill_value=np.nan)
