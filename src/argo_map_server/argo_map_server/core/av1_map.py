@@ -17,6 +17,7 @@ from xml.etree.ElementTree import Element, ParseError
 
 import defusedxml.ElementTree as DET
 import numpy as np
+from defusedxml import DefusedXmlException
 
 from argo_common.core.typing import NDArrayFloat
 
@@ -58,6 +59,8 @@ def parse_vector_map_xml(path: Path, lane_width_m: float) -> dict[int, LaneSegme
         root = DET.parse(str(path)).getroot()
     except (OSError, ParseError) as exc:
         raise MapFormatError(path, f"not readable XML ({exc})") from None
+    except DefusedXmlException as exc:
+        raise MapFormatError(path, f"refused unsafe XML ({exc!r})") from None
     nodes: dict[int, tuple[float, float, float]] = {}
     has_height = True
     for el in root.iter("node"):
