@@ -210,7 +210,7 @@ def test_forecasting_csv_replay_model(argoverse_data: Path) -> None:
     av = table.track_id_of("AV")
     av_t, av_xy = table.track(av)
     for k in (0, 17, 49):
-        pose = log.city_SE3_egovehicle(int(round(av_t[k] * 1e9)))
+        pose = log.city_SE3_egovehicle(round(av_t[k] * 1e9))
         np.testing.assert_allclose(pose.translation[:2], av_xy[k], atol=1e-9)
     # labels: one object per CSV row at that time, back in the city they are the CSV positions
     k = 20

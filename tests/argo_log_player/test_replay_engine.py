@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import shutil
 import threading
 from pathlib import Path
@@ -35,7 +36,7 @@ def test_plan_merges_streams_in_time_order(synthetic_av1: Path) -> None:
     # 5 sweeps, 7 x 15 ring + 2 x 2 stereo images, 5 label sets, 5 poses (at the sweeps)
     assert [plan.count(k) for k in (POSE, LIDAR, CAMERA, LABELS)] == [5, 5, 7 * 15 + 2 * 2, 5]
     key = np.stack([plan.timestamps_ns, plan.kinds]).T
-    assert all(tuple(a) <= tuple(b) for a, b in zip(key[:-1], key[1:]))
+    assert all(tuple(a) <= tuple(b) for a, b in itertools.pairwise(key))
     first_sweep = int(log.lidar_timestamps_ns[0])
     same = [plan.event(i) for i in range(len(plan)) if plan.timestamps_ns[i] == first_sweep]
     assert [e.kind for e in same] == [POSE, LIDAR, LABELS]  # the pose leaves before its cloud
@@ -62,7 +63,7 @@ def test_ring_camera_group(synthetic_av1: Path) -> None:
 
 
 def test_av2_plan_keeps_poses_inside_the_sweeps(av2_log: Path) -> None:
-    log, plan = _plan(av2_log)
+    _, plan = _plan(av2_log)
     assert plan.count(LIDAR) == 2 and plan.count(LABELS) == 2
     poses = plan.timestamps_ns[plan.kinds == POSE]
     assert poses.min() == 315966265259836000 and poses.max() <= 315966265360032000

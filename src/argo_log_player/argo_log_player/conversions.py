@@ -11,19 +11,15 @@ publisher thread on schedule. The field mapping of ``TrackedObject`` mirrors
 
 from __future__ import annotations
 
-import functools
-import os
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from argo_common.core.classes import autoware_label, to_av1_class
 from argo_common.core.objects import ObjectState
+from argo_common.core.rosbag_types import argo_typestore
 from argo_common.core.se3 import SE3
 from argo_common.ros.conversions import track_uuid
 from argo_log_player.core.calibration import CameraCalibration, LogCalibration
@@ -31,40 +27,13 @@ from argo_log_player.core.errors import LogPlayerError
 from argo_log_player.core.logs import LogReader
 from argo_log_player.core.replay import CAMERA, LABELS, LIDAR, POSE, Frame, StreamSelection
 
-ARGO_MSGS = (
-    "ObjectClassification", "TrackedObject", "TrackedObjectArray", "PredictedTrajectory",
-    "ObjectForecast", "ForecastArray", "LaneSegment", "Centerline",
-)  # fmt: skip
 
-
-def _argo_msgs_dirs() -> list[Path]:
-    """Where the argo_msgs .msg files are: the ament index, this prefix's share/, the source tree."""
-    dirs = [
-        Path(p) / "share" / "argo_msgs" / "msg"
-        for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-        if p
-    ]
-    dirs.append(Path(sys.prefix) / "share" / "argo_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[2] / "argo_msgs" / "msg")
-    return dirs
-
-
-@functools.cache
 def typestore() -> Typestore:
-    """ROS 2 Jazzy types plus argo_msgs (from their .msg files)."""
-    store = get_typestore(Stores.ROS2_JAZZY)
-    for d in _argo_msgs_dirs():
-        if (d / "TrackedObjectArray.msg").is_file():
-            types: dict[str, Any] = {}
-            for name in ARGO_MSGS:
-                f = d / f"{name}.msg"
-                if f.is_file():
-                    types.update(get_types_from_msg(f.read_text(), f"argo_msgs/msg/{name}"))
-            store.register(types)
-            return store
-    raise LogPlayerError(
-        f"argo_msgs .msg files not found (looked in {', '.join(map(str, _argo_msgs_dirs()))})"
-    )
+    """ROS 2 Jazzy types plus argo_msgs (the shared, cached store of argo_common)."""
+    try:
+        return argo_typestore()
+    except FileNotFoundError as exc:
+        raise LogPlayerError(str(exc)) from exc
 
 
 def serialize(msg: Any) -> bytes:

@@ -40,8 +40,8 @@ Item = list[tuple[str, bytes]]
 
 
 class LogPlayerNode(Node):
-    def __init__(self) -> None:
-        super().__init__("log_player")
+    def __init__(self, **kwargs) -> None:
+        super().__init__("log_player", **kwargs)
 
         def param(name: str, default, description: str):
             return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
