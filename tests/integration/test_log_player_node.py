@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -215,14 +216,14 @@ def test_done_when_process_rate_half_loop_delivers_real_cloud(argoverse_data: Pa
         np.testing.assert_array_equal(arr["offset_ns"], ref["offset_ns"])
         # looping: the clock jumps back to the first sweep
         stamps = [time_to_ns(c.clock) for c in clock]
-        assert any(b < a for a, b in zip(stamps, stamps[1:]))
+        assert any(b < a for a, b in itertools.pairwise(stamps))
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            out, err = proc.communicate(timeout=15)
+            _, err = proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:
             proc.kill()
-            out, err = proc.communicate()
+            _, err = proc.communicate()
     assert proc.returncode == 0, err[-2000:]
     assert "Traceback" not in err
 
