@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from argo_common.core.typing import NDArrayBool, NDArrayFloat, NDArrayInt
+from argo_common.core.typing import NDArrayBool, NDArrayByte, NDArrayFloat, NDArrayInt
 
+from . import render
 from .av1_map import av1_vector_map_files, load_av1_map_dir
 from .av2_map import is_av2_map_dir, load_av2_map_dir
 from .candidates import CandidateSearchConfig, candidate_centerlines
@@ -225,6 +227,41 @@ class ArgoverseMap:
 
     def get_lane_segment_polygon(self, lane_id: int, *, city_name: str | None = None) -> NDArrayFloat:
         return self.city(city_name).lane(lane_id).polygon
+
+    # ------------------------------------------------------------------ rendering
+    def render_local_map_bev_cv2(
+        self,
+        center_xy: NDArrayFloat,
+        size_m: float = 100.0,
+        resolution_m: float = 0.2,
+        *,
+        city_name: str | None = None,
+        draw_driveable: bool = True,
+        draw_polygons: bool = True,
+    ) -> NDArrayByte:
+        """RGB (H, W, 3) uint8 bird's-eye view around ``center_xy``, north up (OpenCV)."""
+        return render.render_local_map_bev_cv2(
+            self.city(city_name),
+            center_xy,
+            size_m,
+            resolution_m,
+            draw_driveable=draw_driveable,
+            draw_polygons=draw_polygons,
+        )
+
+    def render_local_map_bev_mpl(
+        self,
+        center_xy: NDArrayFloat,
+        size_m: float = 100.0,
+        ax: Any = None,
+        *,
+        city_name: str | None = None,
+        draw_driveable: bool = True,
+    ) -> Any:
+        """Draw the local map on a matplotlib Axes (created when None); returns the Axes."""
+        return render.render_local_map_bev_mpl(
+            self.city(city_name), center_xy, size_m, ax, draw_driveable=draw_driveable
+        )
 
     # ------------------------------------------------------------------ forecasting
     def get_candidate_centerlines_with_ids(
