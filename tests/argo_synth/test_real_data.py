@@ -63,7 +63,7 @@ def test_av2_log_one_file_each_per_sweep_about_100k_points(av2_run) -> None:
 
 
 def test_av2_labels_are_the_annotated_cuboids(av2_run) -> None:
-    log_dir, m, sc, out, _, _ = av2_run
+    log_dir, m, _, out, _, _ = av2_run
     ann = feather.read_table(log_dir / "annotations.feather").to_pandas()
     log = open_log(out)
     seen_classes = set()

@@ -154,7 +154,7 @@ def town_run(tmp_path_factory: pytest.TempPathFactory):
 
 
 def test_procedural_map_reads_back_through_the_map_server(town_run) -> None:
-    sc, map_dir = town_run
+    _, map_dir = town_run
     m = ArgoverseMap.load(map_dir)
     assert m.city_names == ["SYN"]
     town = build_town(0)
