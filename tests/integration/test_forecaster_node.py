@@ -157,13 +157,17 @@ def test_clock_jump_back_resets_and_vanished_tracks_drop(argoverse_data: Path, r
     try:
         frames = csv_frames(path)
         replay(listener, frames[:30])
-        assert wait_for(lambda: len(node.histories.tracks) > 0, 5.0)
+        last_s = frames[29][0] * 1e-9
+        assert wait_for(
+            lambda: node.histories.newest_s is not None and node.histories.newest_s >= last_s - 1e-6, 5.0
+        )
         n_before = len(node.histories.tracks)
         assert node.histories.resets == 0
         replay(listener, frames[:1])  # the replay loops: back to the first stamp
         assert wait_for(lambda: node.histories.resets == 1, 5.0)
         assert max(len(h.t) for h in node.histories.tracks.values()) == 1
-        assert len(node.histories.tracks) <= n_before
+        assert set(node.histories.tracks) == {o.track_id for o in frames[0][1].objects}
+        assert n_before > 0
         # an empty frame 1 s later: every track has vanished for longer than the timeout
         empty = TrackedObjectArray()
         empty.header.frame_id = "map"
@@ -233,10 +237,12 @@ def test_config_yaml_mirrors_the_declared_parameters(rclpy_session) -> None:
     cfg = Path(__file__).resolve().parents[2] / "src" / "argo_forecaster" / "config" / "forecaster_node.yaml"
     params = yaml.safe_load(cfg.read_text())["forecaster_node"]["ros__parameters"]
     assert params == {k: v for k, (v, _) in PARAMS.items()}
-    node = make_node(method="const_vel")
+    node = make_node(method="const_vel")  # the default method needs the real dev data
     try:
+        assert node.get_parameter("method").value == "const_vel"
         for name, (default, _) in PARAMS.items():
-            assert node.get_parameter(name).value == default, name
+            if name != "method":
+                assert node.get_parameter(name).value == default, name
             assert node.describe_parameters([name])[0].description
     finally:
         node.destroy_node()

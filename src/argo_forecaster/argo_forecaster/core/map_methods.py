@@ -47,7 +47,7 @@ from argo_map_server.core.errors import MapError
 
 #: candidates asked of the map for the oracle of a training trajectory
 ORACLE_CANDIDATES = 6
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
 
 
 def candidate_centerlines(map_api: Any, traj_xy: NDArrayFloat, city_name: str, n: int) -> list[NDArrayFloat]:
@@ -65,6 +65,38 @@ def candidate_centerlines(map_api: Any, traj_xy: NDArrayFloat, city_name: str, n
         if pts.shape[0] >= 2 and np.isfinite(pts).all() and np.ptp(pts, axis=0).max() > 0.5:
             out.append(pts)
     return out
+
+
+#: candidates whose next DEDUP_AHEAD_M from the agent run within DEDUP_TOLERANCE_M of a
+#: better-ranked one are duplicates (the lane graph yields many sequences that share a path)
+DEDUP_AHEAD_M = 80.0
+DEDUP_TOLERANCE_M = 1.0
+
+
+def distinct_candidates(
+    lines: list[NDArrayFloat],
+    last_xy: NDArrayFloat,
+    ahead_m: float = DEDUP_AHEAD_M,
+    tolerance_m: float = DEDUP_TOLERANCE_M,
+) -> list[NDArrayFloat]:
+    """Drop candidates that, over the ``ahead_m`` ahead of the agent's projection, stay within
+    ``tolerance_m`` of a better-ranked candidate (rank order kept)."""
+    kept: list[NDArrayFloat] = []
+    probes: list[NDArrayFloat] = []
+    s = np.linspace(0.0, ahead_m, 9)
+    for cl in lines:
+        try:
+            frame = CurvilinearFrame.from_centerline(cl)
+        except (MapError, ValueError):
+            continue
+        a0, _ = frame.to_curvilinear(np.asarray(last_xy, dtype=np.float64)[None])
+        a = np.minimum(a0[0] + s, frame.length_m)  # do not extrapolate past the end
+        probe = frame.from_curvilinear(a, np.zeros_like(a))
+        if any(np.linalg.norm(probe - p, axis=1).max() < tolerance_m for p in probes):
+            continue
+        kept.append(cl)
+        probes.append(probe)
+    return kept
 
 
 def curvilinear_features(a: NDArrayFloat, o: NDArrayFloat) -> NDArrayFloat:
@@ -89,43 +121,84 @@ class CurvilinearIndex:
         return self.features.shape[0]
 
     @classmethod
+    def from_frames(cls, full_a: NDArrayFloat, full_o: NDArrayFloat) -> CurvilinearIndex:
+        """From the (N, 50) (a, o) of training trajectories along their oracle centerlines."""
+        full_a = np.asarray(full_a, dtype=np.float64).reshape(-1, OBS_LEN + PRED_LEN)
+        full_o = np.asarray(full_o, dtype=np.float64).reshape(-1, OBS_LEN + PRED_LEN)
+        last_a, last_o = full_a[:, OBS_LEN - 1 : OBS_LEN], full_o[:, OBS_LEN - 1 : OBS_LEN]
+        feats = np.concatenate([full_a[:, :OBS_LEN] - last_a, full_o[:, :OBS_LEN]], axis=1)
+        return cls(feats, full_a[:, OBS_LEN:] - last_a, full_o[:, OBS_LEN:] - last_o)
+
+    @classmethod
     def from_sequences(
-        cls, seqs: SeqT[Sequence], map_api: Any, cache_dir: str | Path | bool | None = None
+        cls,
+        seqs: SeqT[Sequence],
+        map_api: Any,
+        cache_dir: str | Path | bool | None = None,
+        workers: int | None = None,
     ) -> CurvilinearIndex:
         cache_path = _cache_path(seqs, map_api, cache_dir)
         if cache_path is not None and cache_path.is_file():
             try:
                 with np.load(cache_path, allow_pickle=False) as z:
-                    return cls(z["features"], z["future_da"], z["future_do"])
+                    return cls.from_frames(z["full_a"], z["full_o"])
             except (OSError, ValueError, KeyError) as exc:
                 warnings.warn(f"{cache_path}: unreadable cache ({exc}), recomputing", stacklevel=2)
-        _prefetch(map_api, seqs)
-        feats, das, dos = [], [], []
-        for s in seqs:
-            full = np.concatenate([s.scene.agent.xy, s.gt_future_xy])
-            if full.shape[0] != OBS_LEN + PRED_LEN:
-                continue
-            best = _oracle_frame(map_api, full, s.scene.city_name)
-            if best is None:
-                continue
-            a, o = best
-            feats.append(curvilinear_features(a, o))
-            das.append(a[OBS_LEN:] - a[OBS_LEN - 1])
-            dos.append(o[OBS_LEN:] - o[OBS_LEN - 1])
-        index = cls(
-            np.asarray(feats, dtype=np.float64).reshape(-1, 2 * OBS_LEN),
-            np.asarray(das, dtype=np.float64).reshape(-1, PRED_LEN),
-            np.asarray(dos, dtype=np.float64).reshape(-1, PRED_LEN),
-        )
+        full_a, full_o = oracle_frames(seqs, map_api, workers)
         if cache_path is not None:
             try:
                 cache_path.parent.mkdir(parents=True, exist_ok=True)
                 tmp = cache_path.with_suffix(f".tmp{os.getpid()}.npz")
-                np.savez(tmp, features=index.features, future_da=index.future_da, future_do=index.future_do)
+                np.savez(tmp, full_a=full_a, full_o=full_o)
                 tmp.replace(cache_path)
             except OSError as exc:
                 warnings.warn(f"{cache_path}: cannot write cache ({exc})", stacklevel=2)
-        return index
+        return cls.from_frames(full_a, full_o)
+
+
+#: a training trajectory's oracle frame is rejected when its arc length runs backwards by more
+#: than this per step, jumps forward more than MAX_STEP_M (60 m/s), or it strays MAX_OFFSET_M off
+MAX_BACKWARD_STEP_M = 1.0
+MAX_STEP_M = 6.0
+MAX_ORACLE_OFFSET_M = 5.0
+
+_POOL_MAP: dict[str, Any] = {}
+
+
+def plausible_frame(a: NDArrayFloat, o: NDArrayFloat, max_offset_m: float = MAX_ORACLE_OFFSET_M) -> bool:
+    """(a, o) of a trajectory that really follows the centerline (no projection jumps)."""
+    if not (np.isfinite(a).all() and np.isfinite(o).all()):
+        return False
+    da = np.diff(a)
+    return bool(da.min() > -MAX_BACKWARD_STEP_M and da.max() < MAX_STEP_M and np.abs(o).max() < max_offset_m)
+
+
+def _oracle_of(s: Sequence) -> tuple[NDArrayFloat, NDArrayFloat] | None:
+    full = np.concatenate([s.scene.agent.xy, s.gt_future_xy])
+    if full.shape[0] != OBS_LEN + PRED_LEN:
+        return None
+    return _oracle_frame(_POOL_MAP["map"], full, s.scene.city_name)
+
+
+def oracle_frames(
+    seqs: SeqT[Sequence], map_api: Any, workers: int | None = None
+) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """(N', 50) a and o of the training trajectories with a plausible oracle centerline."""
+    _prefetch(map_api, seqs)
+    _POOL_MAP["map"] = map_api
+    n_workers = workers if workers is not None else min(os.cpu_count() or 1, 4)
+    results: list[tuple[NDArrayFloat, NDArrayFloat] | None]
+    if n_workers > 1 and len(seqs) > 200 and not hasattr(map_api, "prefetch"):
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(n_workers) as pool:
+            results = pool.map(_oracle_of, list(seqs), chunksize=32)
+    else:
+        results = [_oracle_of(s) for s in seqs]
+    ok = [r for r in results if r is not None]
+    if not ok:
+        return np.empty((0, OBS_LEN + PRED_LEN)), np.empty((0, OBS_LEN + PRED_LEN))
+    return np.stack([r[0] for r in ok]), np.stack([r[1] for r in ok])
 
 
 def _prefetch(map_api: Any, seqs: SeqT[Sequence], chunk: int = 64) -> None:
@@ -150,7 +223,7 @@ def _oracle_frame(map_api: Any, full_xy: NDArrayFloat, city: str) -> tuple[NDArr
             a, o = CurvilinearFrame.from_centerline(cl).to_curvilinear(full_xy)
         except (MapError, ValueError):
             continue
-        if not (np.isfinite(a).all() and np.isfinite(o).all()):
+        if not plausible_frame(a, o):
             continue
         cost = float(np.mean(np.abs(o)))
         if best is None or cost < best[0]:
@@ -202,6 +275,7 @@ class MapPriorNearestNeighbourForecaster:
         map_api: Any,
         fallback_index: TrajectoryIndex,
         guesses: str = "one",
+        max_candidates: int = 6,
     ) -> None:
         if guesses not in ("one", "multi"):
             raise ValueError(f"guesses must be 'one' or 'multi', got {guesses!r}")
@@ -209,7 +283,18 @@ class MapPriorNearestNeighbourForecaster:
         self.map_api = map_api
         self.fallback = NearestNeighbourForecaster(fallback_index)
         self.guesses = guesses
+        self.max_candidates = max_candidates
+        self._last: tuple[tuple[str, bytes], list[NDArrayFloat]] | None = None
         self.name = "nn_map_prior_1g" if guesses == "one" else "nn_map_prior_mg"
+
+    def _candidates(self, obs: NDArrayFloat, city: str) -> list[NDArrayFloat]:
+        """The map's candidates, ranked, asked once per observed trajectory (the last answer is
+        kept, so scoring K = 1, 3, 6 of one sequence searches the lane graph once)."""
+        key = (city, obs.tobytes())
+        if self._last is None or self._last[0] != key:
+            lines = candidate_centerlines(self.map_api, obs, city, max(self.max_candidates, 1))
+            self._last = (key, distinct_candidates(lines, obs[-1]))
+        return self._last[1]
 
     def n_centerlines(self, k: int) -> int:
         return k if self.guesses == "one" else max(1, k // 2)
@@ -218,7 +303,7 @@ class MapPriorNearestNeighbourForecaster:
         obs = scene.agent.xy
         if obs.shape[0] != OBS_LEN:
             obs = resample_uniform(scene.agent.timestamps_s, obs, OBS_LEN)
-        lines = candidate_centerlines(self.map_api, obs, scene.city_name, self.n_centerlines(k))
+        lines = self._candidates(obs, scene.city_name)[: self.n_centerlines(k)]
         frames = []
         for cl in lines:
             try:
@@ -226,7 +311,7 @@ class MapPriorNearestNeighbourForecaster:
             except ValueError:
                 continue
             a, o = frame.to_curvilinear(obs)
-            if np.isfinite(a).all() and np.isfinite(o).all():
+            if plausible_frame(a, o, max_offset_m=np.inf):
                 frames.append((frame, a, o))
         if not frames:
             return self.fallback.predict(scene, k)
