@@ -58,14 +58,18 @@ format:
 	$(VENV)/bin/ruff format src tests bench tools
 	$(VENV)/bin/ruff check --fix src tests bench tools
 
+# The main job: a log through map server, tracker and forecaster as separate ROS 2 processes.
+# LOG=<AV1/AV2 log dir> [MAP=<map>] replays your own log; DEMO_ARGS="--single-process" etc.
 demo:
-	@echo "make demo arrives with the end-to-end issue; see README."
+	$(VENV)/bin/argo-demo --out out/demo $(if $(LOG),--log $(LOG)) $(if $(MAP),--map $(MAP)) $(DEMO_ARGS)
 
+# Every benchmark; writes bench/results.json and prints a table.
 bench:
-	@echo "benchmarks: see bench/"
+	$(PY) bench/run_all.py --out bench/results.json
 
+# Trains every learned forecasting model into models/ (git-ignored).
 models:
-	@echo "make models arrives with the forecaster issue."
+	$(PY) tools/make_models.py --out models
 
 clean:
 	rm -rf .build out

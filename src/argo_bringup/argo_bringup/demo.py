@@ -1,0 +1,291 @@
+"""``argo-demo`` (``make demo``): a dataset log through map server, tracker and forecaster.
+
+1. Builds the demo log: argo-synth from a real AV2 annotated log in the Argoverse data
+   (``$ARGOVERSE_DATA`` / ``../shared/data``), or the log given with ``--log``; with no Argoverse
+   data at all, argo-synth's procedural town (and it says so).
+2. Runs ``bag_recorder_node``, ``map_server_node``, ``tracker_node``, ``forecaster_node`` and
+   ``log_player_node`` as separate processes over the loopback DDS profile (``--single-process``:
+   the same nodes in one MultiThreadedExecutor), replays the log, shuts everything down cleanly.
+3. Leaves in ``out/demo/``: the bag (rosbag2 MCAP), ``metrics.json`` (tracking vs ground truth,
+   forecasts vs ground-truth futures, sweep -> forecast latency) and ``bev.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from argo_bringup.core.launcher import LaunchError, ProcessLauncher
+from argo_bringup.core.pipeline import NODES, node_spec
+from argo_common.core.data import argoverse_data_dir
+
+REPO = Path(__file__).resolve().parents[3]
+DEFAULT_PROFILE = REPO / "config" / "fastdds_loopback.xml"
+SHUTDOWN_ORDER = ["log_player", "tracker", "forecaster_node", "map_server", "bag_recorder"]
+
+
+def log(msg: str) -> None:
+    print(f"[demo] {msg}", flush=True)
+
+
+def loopback_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(DEFAULT_PROFILE))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    return env
+
+
+# -- 1. the demo log -----------------------------------------------------------------------------
+def build_scene(args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    if args.log is not None:
+        log_dir = Path(args.log).resolve()
+        map_path = Path(args.map).resolve() if args.map else log_dir / "map"
+        return {
+            "log_dir": log_dir,
+            "map_path": map_path,
+            "source": f"user log {log_dir}",
+            "procedural": False,
+        }
+    data = argoverse_data_dir()
+    log_dir = out / "log"
+    synth = [
+        str(Path(sys.executable).parent / "argo-synth"),
+        "--out",
+        str(log_dir),
+        "--seed",
+        str(args.seed),
+        "--overwrite",
+    ]
+    candidates = (
+        sorted((data / "av2" / "annotated_logs").glob("*/city_SE3_egovehicle.feather")) if data else []
+    )
+    scenario = next((c.parent for c in candidates if (c.parent / "map").is_dir()), None)
+    if scenario is not None:
+        cmd = [*synth, "--scenario", str(scenario), "--max-sweeps", str(args.sweeps)]
+        source = f"argo-synth from the real AV2 annotated log {scenario.name} (Argoverse, Argo AI; CC BY-NC-SA 4.0)"
+        map_path = scenario / "map"
+        procedural = False
+    else:
+        cmd = [*synth, "--procedural", "--sweeps", str(args.sweeps)]
+        source = "argo-synth procedural town (no Argoverse data found: this scene is PROCEDURAL, not real)"
+        map_path = log_dir / "map"
+        procedural = True
+    log(f"building the demo log: {source}")
+    t0 = time.monotonic()
+    subprocess.run([*cmd, "--quiet"], check=True)
+    log(f"demo log ready in {time.monotonic() - t0:.1f} s: {log_dir}")
+    return {"log_dir": log_dir, "map_path": map_path, "source": source, "procedural": procedural}
+
+
+def city_of(log_dir: Path) -> str:
+    info = log_dir / "city_info.json"
+    if info.is_file():
+        return str(json.loads(info.read_text()).get("city_name", ""))
+    return ""
+
+
+def choose_method(requested: str | None, models_dir: Path) -> str:
+    if requested:
+        return requested
+    if (models_dir / "best").is_dir():
+        return "best"
+    return "nn_map_prune" if argoverse_data_dir() is not None else "const_vel"
+
+
+def overrides(scene: dict[str, Any], args: argparse.Namespace, out: Path) -> dict[str, dict[str, Any]]:
+    city = city_of(scene["log_dir"])
+    models_dir = (REPO / "models").resolve()
+    return {
+        "recorder": {"output": str(out / "bag"), "topics": [""]},
+        "map_server": {"map_path": str(scene["map_path"])},
+        "tracker": {},
+        "forecaster": {
+            "method": choose_method(args.method, models_dir),
+            "models_dir": str(models_dir),
+            "city_name": city,
+            "input_topic": "/argo/tracker/objects",
+        },
+        "log_player": {"log_dir": str(scene["log_dir"]), "rate": float(args.rate), "loop": False},
+    }
+
+
+# -- 2a. separate processes ------------------------------------------------------------------------
+def run_processes(scene: dict[str, Any], args: argparse.Namespace, out: Path) -> dict[str, int]:
+    import rclpy
+
+    from argo_bringup.readiness import GraphProbe
+
+    env = loopback_env()
+    os.environ.update(
+        {
+            k: env[k]
+            for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")
+        }
+    )
+    rclpy.init()
+    probe_node = rclpy.create_node("argo_demo_probe")
+    probe = GraphProbe(probe_node)
+    launcher = ProcessLauncher(log_dir=out / "logs", env=env, echo=None)
+    params = overrides(scene, args, out)
+    try:
+        for key in ("recorder", "map_server", "tracker", "forecaster", "log_player"):
+            spec = node_spec(key, params[key], out, exit_ends_run=False)
+            log(f"starting {spec.name}")
+            launcher.start(spec)
+            launcher.wait_ready(spec, probe.is_ready, timeout_s=args.ready_timeout)
+        log(f"replaying at rate {args.rate}")
+        player_log = out / "logs" / "log_player.log"
+        reason = launcher.spin(
+            until=lambda: player_log.exists() and "replay finished" in player_log.read_text(errors="replace"),
+            timeout_s=args.timeout,
+        )
+        if reason == "timeout":
+            raise LaunchError(f"replay did not finish within {args.timeout:.0f} s")
+        time.sleep(args.drain_s)  # let the last sweep reach the tracker, forecaster and bag
+        launcher.check()
+    finally:
+        codes = launcher.shutdown(timeout_s=15.0, order=SHUTDOWN_ORDER)
+        probe_node.destroy_node()
+        rclpy.try_shutdown()
+    return codes
+
+
+# -- 2b. one process -------------------------------------------------------------------------------
+def run_single_process(scene: dict[str, Any], args: argparse.Namespace, out: Path) -> dict[str, int]:
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    from argo_bringup.core.pipeline import params_path, write_overrides
+    from argo_bringup.recorder import BagRecorder
+    from argo_forecaster.node import ForecasterNode
+    from argo_log_player.node import LogPlayerNode
+    from argo_map_server.node import MapServerNode
+    from argo_tracker.node import TrackerNode
+
+    env = loopback_env()
+    os.environ.update(env)
+    params = overrides(scene, args, out)
+    ros_args = ["--ros-args"]
+    for key in ("recorder", "map_server", "tracker", "forecaster", "log_player"):
+        entry = NODES[key]
+        base = params_path(entry)
+        if base is not None:
+            ros_args += ["--params-file", str(base)]
+        ros_args += ["--params-file", str(write_overrides(entry, params[key], out / "params"))]
+    rclpy.init(args=ros_args)
+    nodes = []
+    executor = MultiThreadedExecutor(num_threads=6)
+    try:
+        for cls in (BagRecorder, MapServerNode, TrackerNode, ForecasterNode):
+            nodes.append(cls())
+            executor.add_node(nodes[-1])
+        for _ in range(20):  # discovery before the replay starts
+            executor.spin_once(timeout_sec=0.05)
+        player = LogPlayerNode()
+        nodes.append(player)
+        executor.add_node(player)
+        deadline = time.monotonic() + args.timeout
+        while not player.replayer.finished.is_set() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        if not player.replayer.finished.is_set():
+            raise LaunchError(f"replay did not finish within {args.timeout:.0f} s")
+        end = time.monotonic() + args.drain_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        for n in reversed(nodes):
+            if isinstance(n, BagRecorder):
+                n.close()
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return {"single_process": 0}
+
+
+# -- 3. report ------------------------------------------------------------------------------------
+def report(scene: dict[str, Any], out: Path, codes: dict[str, int], wall_s: float, single: bool) -> dict:
+    from argo_bringup.report import forecasting_metrics, latency_ms, read_bag, render_bev, tracking_metrics
+
+    rec = read_bag(out / "bag")
+    metrics = {
+        "tracking": tracking_metrics(rec),
+        "forecasting": forecasting_metrics(rec),
+        "latency_ms": latency_ms(rec),
+        "scene": scene["source"],
+        "procedural": scene["procedural"],
+        "mode": "single_process" if single else "processes",
+        "topics": rec.topics,
+        "exit_codes": codes,
+        "wall_s": round(wall_s, 1),
+    }
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    render_bev(rec, scene["map_path"], out / "bev.png")
+    return metrics
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="argo-demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--log", help="replay this AV1/AV2 log (with labels) instead of building one")
+    p.add_argument("--map", help="map for --log (default: LOG/map)")
+    p.add_argument("--sweeps", type=int, default=80, help="sweeps of the built demo log (10 Hz)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
+    p.add_argument("--method", help="forecasting method (default: best if trained, else nn_map_prune)")
+    p.add_argument("--single-process", action="store_true", help="all nodes in one MultiThreadedExecutor")
+    p.add_argument("--timeout", type=float, default=150.0, help="max replay wall time (s)")
+    p.add_argument("--ready-timeout", type=float, default=60.0)
+    p.add_argument("--drain-s", type=float, default=2.0)
+    args = p.parse_args(argv)
+    out = args.out.resolve()
+    for stale in ("bag", "bag.partial", "logs", "params", "metrics.json", "bev.png"):
+        target = out / stale
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    try:
+        scene = build_scene(args, out)
+        codes = (run_single_process if args.single_process else run_processes)(scene, args, out)
+    except (LaunchError, subprocess.CalledProcessError) as exc:
+        print(f"argo-demo: error: {exc}", file=sys.stderr)
+        return 1
+    failed = {n: c for n, c in codes.items() if c != 0}
+    if failed:
+        print(
+            f"argo-demo: error: nodes exited with errors: {failed} (logs in {out / 'logs'})", file=sys.stderr
+        )
+        return 1
+    metrics = report(scene, out, codes, time.monotonic() - t0, args.single_process)
+    tr, fc, lat = metrics["tracking"], metrics["forecasting"], metrics["latency_ms"]
+    log(f"scene: {scene['source']}")
+    log(
+        f"tracking (50 m): MOTA {tr.get('MOTA', float('nan')):.1f}  IDF1 {tr.get('IDF1', float('nan')):.1f}  "
+        f"over {tr.get('n_sweeps', 0)} sweeps"
+    )
+    log(
+        f"forecasting (K=6): minADE {fc.get('minADE', float('nan')):.2f} m  minFDE {fc.get('minFDE', float('nan')):.2f} m  "
+        f"MR {fc.get('MR', float('nan')):.2f}  over {fc.get('n_forecasts_scored', 0)} forecasts"
+    )
+    log(
+        f"latency sweep -> forecast: p50 {lat.get('p50', float('nan')):.0f} ms  p99 {lat.get('p99', float('nan')):.0f} ms"
+    )
+    log(f"wrote {out / 'bag'}, {out / 'metrics.json'}, {out / 'bev.png'} ({metrics['wall_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
