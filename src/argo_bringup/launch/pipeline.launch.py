@@ -1,0 +1,78 @@
+"""The whole pipeline on one log (Jazzy): map server, tracker, forecaster, log player, optionally
+a bag recorder and RViz. Same node table and parameter files as ``argo-demo`` / the process
+launcher (``argo_bringup.core.pipeline``): each node loads its package's ``config/*.yaml`` and the
+launch arguments below override it.
+
+    ros2 launch argo_bringup pipeline.launch.py log_dir:=/data/av1/tracking/<log> \\
+        map_path:=/data/av1/map_files city_name:=PIT rate:=1.0 record:=true rviz:=true
+"""
+
+from argo_bringup.core.pipeline import NODES
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+
+def _params_file(key: str):
+    entry = NODES[key]
+    return PathJoinSubstitution([FindPackageShare(entry.package), "config", entry.params_file])
+
+
+def _node(key: str, overrides: dict, condition=None) -> Node:
+    entry = NODES[key]
+    return Node(
+        package=entry.package,
+        executable=entry.executable,
+        name=entry.name,
+        output="screen",
+        parameters=[_params_file(key), overrides],
+        condition=condition,
+    )
+
+
+def generate_launch_description() -> LaunchDescription:
+    arg = LaunchConfiguration
+    args = [
+        DeclareLaunchArgument("log_dir", description="AV1 tracking log, AV2 sensor log or forecasting CSV"),
+        DeclareLaunchArgument(
+            "map_path", description="map file or directory (AV1 map_files, AV2 log map/, centerline npz)"
+        ),
+        DeclareLaunchArgument("city_name", default_value="", description="city of the log (PIT, MIA, ...)"),
+        DeclareLaunchArgument(
+            "rate", default_value="1.0", description="replay speed factor; 0 = as fast as possible"
+        ),
+        DeclareLaunchArgument("loop", default_value="false"),
+        DeclareLaunchArgument("method", default_value="nn_map_prune", description="forecasting method"),
+        DeclareLaunchArgument("models_dir", default_value="models"),
+        DeclareLaunchArgument("record", default_value="false", description="record every topic to a bag"),
+        DeclareLaunchArgument("bag", default_value="out/bag"),
+        DeclareLaunchArgument("rviz", default_value="false"),
+    ]
+    nodes = [
+        _node("map_server", {"map_path": arg("map_path")}),
+        _node("tracker", {}),
+        _node(
+            "forecaster",
+            {"city_name": arg("city_name"), "method": arg("method"), "models_dir": arg("models_dir")},
+        ),
+        _node(
+            "log_player",
+            {
+                "log_dir": arg("log_dir"),
+                "rate": ParameterValue(arg("rate"), value_type=float),
+                "loop": ParameterValue(arg("loop"), value_type=bool),
+            },
+        ),
+        _node("recorder", {"output": arg("bag")}, condition=IfCondition(arg("record"))),
+        Node(
+            package="rviz2",
+            executable="rviz2",
+            arguments=["-d", PathJoinSubstitution([FindPackageShare("argo_bringup"), "rviz", "argo.rviz"])],
+            condition=IfCondition(arg("rviz")),
+        ),
+    ]
+    return LaunchDescription(args + nodes)
