@@ -1,0 +1,94 @@
+"""Forecaster timings on real data: map features per sequence, inference per agent.
+
+    .venv/bin/python bench/bench_forecaster.py [--data DIR] [--map PATH] [--n 200]
+        [--methods const_vel nn nn_map_prune nn_map_prior_1g ...] [--models models]
+
+- map features: the candidate centerlines of the observed trajectory (``max_candidates`` 6) and
+  the curvilinear (a, o) transform of the observed points along every candidate — what the map
+  methods need per sequence (the issue's target: <= 5 ms; the public baseline code ~0.66 s);
+- inference: one ``predict(scene, K=6)`` per agent, after the method is fitted (the issue's
+  target for nn_map_prune / best: <= 2 ms).
+
+Figures are wall-clock medians and means over the first ``--n`` sequences of the ``val`` split,
+single process. Prints one line per figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from argo_common.core.data import argoverse_data_dir
+from argo_forecaster.core.data import load_split
+from argo_forecaster.core.registry import get_forecaster
+from argo_forecaster.evaluate import load_map
+from argo_map_server.core.curvilinear import CurvilinearFrame
+
+
+def _stats(name: str, times_s: list[float], unit: str) -> None:
+    ms = np.asarray(times_s) * 1000.0
+    print(
+        f"{name:<38} median {statistics.median(ms):8.3f} ms  mean {ms.mean():8.3f} ms  "
+        f"p90 {np.percentile(ms, 90):8.3f} ms  ({len(ms)} {unit})"
+    )
+
+
+def main() -> None:
+    root = argoverse_data_dir()
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--data", type=Path, default=root / "av1" / "forecasting" / "dev" if root else None)
+    p.add_argument("--map", type=Path, default=root / "av1" / "maps" / "centerlines" if root else None)
+    p.add_argument("--n", type=int, default=200)
+    p.add_argument("--k", type=int, default=6)
+    p.add_argument("--models", type=Path, default=Path("models"))
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=["const_vel", "nn", "nn_map_prune", "nn_map_prior_1g", "nn_map_prior_mg"],
+    )
+    args = p.parse_args()
+    if args.data is None or args.map is None:
+        raise SystemExit("no data: pass --data and --map (or set ARGOVERSE_DATA)")
+    seqs = load_split(args.data, "val")[: args.n]
+    t0 = time.perf_counter()
+    m = load_map(args.map)
+    print(f"map load {args.map}: {time.perf_counter() - t0:.2f} s; {len(seqs)} val sequences of {args.data}")
+
+    cand_t, curv_t, total_t = [], [], []
+    for s in seqs:
+        obs = s.scene.agent.xy
+        t0 = time.perf_counter()
+        lines = m.get_candidate_centerlines_for_traj(obs, max_candidates=6, city_name=s.scene.city_name)
+        t1 = time.perf_counter()
+        for cl in lines:
+            CurvilinearFrame.from_centerline(cl).to_curvilinear(obs)
+        t2 = time.perf_counter()
+        cand_t.append(t1 - t0)
+        curv_t.append(t2 - t1)
+        total_t.append(t2 - t0)
+    _stats("map: candidate centerlines", cand_t, "seqs")
+    _stats("map: curvilinear transform", curv_t, "seqs")
+    _stats("map features (candidates + curvilinear)", total_t, "seqs")
+
+    for name in args.methods:
+        try:
+            t0 = time.perf_counter()
+            f = get_forecaster(name, map=m, models_dir=args.models, train_data=args.data)
+            fit_s = time.perf_counter() - t0
+        except Exception as exc:  # a learned method without models: report and go on
+            print(f"{name:<38} not available: {exc}")
+            continue
+        times = []
+        for s in seqs:
+            t0 = time.perf_counter()
+            f.predict(s.scene, args.k)
+            times.append(time.perf_counter() - t0)
+        _stats(f"inference {name} (K={args.k}, fit {fit_s:.1f} s)", times, "agents")
+
+
+if __name__ == "__main__":
+    main()
