@@ -189,3 +189,32 @@ def test_label_rotation_is_the_cuboid_rotation_in_the_ego_frame(tmp_path: Path) 
     car = next(b for b in blob if b["track_label_uuid"] == "car-1")
     r = Rotation.from_quat([car["rotation"][k] for k in "xyzw"]).as_matrix()
     assert np.allclose(r, pitched.rotation.T @ frame.boxes_city.rotations[0], atol=1e-9)
+
+
+def test_clutter_stays_off_the_road_and_clear_of_objects() -> None:
+    from argo_synth.core.clutter import KIND_BUILDING, KIND_OBSTACLE, KIND_POLE, generate_clutter
+
+    view = straight_road_map()
+    ego = np.stack([np.linspace(-50, 50, 101), np.zeros(101)], axis=1)
+    rng = np.random.default_rng(0)
+    objects = np.c_[rng.uniform(-80, 80, 400), rng.uniform(-40, 40, 400)]  # also off the road
+    cl = generate_clutter(
+        view,
+        ego,
+        np.random.default_rng(1),
+        ClutterConfig(radius_m=80.0),
+        ground_z=slope_height,
+        keep_clear_xy=objects,
+    )
+    kinds = np.bincount(cl.kind, minlength=4)
+    assert kinds[KIND_BUILDING] > 20 and kinds[KIND_POLE] > 5 and kinds[KIND_OBSTACLE] == 4
+    pts = np.concatenate([ego, objects])
+    z = slope_height(pts) + 0.5
+    assert not cl.boxes.contains(np.c_[pts, z], margin_m=1.0).any()
+    c = cl.boxes.centers_m
+    road = np.abs(c[:, 1]) <= 7.0
+    assert np.all(road[cl.kind == KIND_OBSTACLE]) and not np.any(road[cl.kind != KIND_OBSTACLE])
+    poles = c[cl.kind == KIND_POLE]
+    assert np.all((np.abs(poles[:, 1]) > 7.0) & (np.abs(poles[:, 1]) <= 12.0))  # the 5 m ROI band
+    bottoms = c[:, 2] - 0.5 * cl.boxes.sizes_m[:, 2]
+    assert np.all(bottoms <= slope_height(c[:, :2]) + 1e-9)  # no gap under any box

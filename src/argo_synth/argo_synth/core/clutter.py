@@ -5,6 +5,7 @@ checked), buildings also keep their centre outside the region of interest (5 m a
 driveable area); poles stand in the ROI band between the driveable edge and 5 m off it (so the ROI
 filter keeps them and a detector must reject them); a few cones and barrels stand on the road,
 away from the ego path, and are labelled ``ON_ROAD_OBSTACLE``. Buildings run along the nearest lane.
+Nothing is placed over the ego path or over any position the scenario's objects occupy.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ import uuid
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from argo_common.core.typing import NDArrayFloat
+from argo_common.core.typing import NDArrayBool, NDArrayFloat
 from argo_synth.core.mapview import SceneMap
 from argo_synth.core.raycast import Cuboids
 
@@ -55,16 +57,45 @@ def _footprint_samples(xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat) ->
     return np.stack([xy[:, 0:1] + c * lx - s * ly, xy[:, 1:2] + s * lx + c * ly], axis=-1)
 
 
+def _clear_of(
+    xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat, tree: cKDTree | None, margin_m: float
+) -> NDArrayBool:
+    """(N,) True where no keep-clear point lies inside the rectangle grown by ``margin_m``."""
+    ok = np.ones(xy.shape[0], dtype=bool)
+    if tree is None or xy.shape[0] == 0:
+        return ok
+    radius = 0.5 * np.hypot(lw[:, 0], lw[:, 1]) + margin_m
+    near = tree.query_ball_point(xy, radius)
+    for i, idx in enumerate(near):
+        if not idx:
+            continue
+        d = tree.data[idx] - xy[i]
+        c, s = np.cos(yaw[i]), np.sin(yaw[i])
+        along = np.abs(c * d[:, 0] + s * d[:, 1])
+        across = np.abs(-s * d[:, 0] + c * d[:, 1])
+        ok[i] = not np.any((along <= 0.5 * lw[i, 0] + margin_m) & (across <= 0.5 * lw[i, 1] + margin_m))
+    return ok
+
+
 def generate_clutter(
     scene_map: SceneMap,
     ego_xy: NDArrayFloat,
     rng: np.random.Generator,
     config: ClutterConfig | None = None,
     ground_z: object | None = None,
+    keep_clear_xy: NDArrayFloat | None = None,
 ) -> Clutter:
-    """Clutter around ``ego_xy`` (T,2). ``ground_z`` is a callable (N,2)->(N,) for the box bottoms."""
+    """Clutter around ``ego_xy`` (T,2). ``ground_z`` is a callable (N,2)->(N,) for the box bottoms.
+
+    No clutter is placed over the ego path or over ``keep_clear_xy`` (every object position of the
+    scenario), so the scene's real objects are never buried in a building or a pole.
+    """
     cfg = config or ClutterConfig()
     path = np.asarray(ego_xy, dtype=np.float64).reshape(-1, 2)
+    clear_pts = (
+        path if keep_clear_xy is None else np.concatenate([path, np.asarray(keep_clear_xy).reshape(-1, 2)])
+    )
+    tree = cKDTree(clear_pts) if clear_pts.shape[0] else None
     lo = path.min(axis=0) - cfg.radius_m
     hi = path.max(axis=0) + cfg.radius_m
     area_km2 = float(np.prod(hi - lo)) * 1e-6
@@ -96,7 +127,9 @@ def generate_clutter(
             ok = np.asarray(~drv.any(axis=1), dtype=bool)
             if kind == KIND_BUILDING:
                 ok &= ~scene_map.roi(xy)
-        idx = np.flatnonzero(ok)[:n]
+        cand_idx = np.flatnonzero(ok)[: 2 * n]
+        cand_idx = cand_idx[_clear_of(xy[cand_idx], yaw[cand_idx], lwh[cand_idx, :2], tree, 1.5)]
+        idx = cand_idx[:n]
         parts.append((xy[idx], yaw[idx], lwh[idx], kind, rng.uniform(*refl, idx.size)))
 
     place(KIND_BUILDING, int(cfg.buildings_per_km2 * area_km2), (8, 6, 5), (30, 16, 18), (20, 70))
@@ -108,6 +141,7 @@ def generate_clutter(
         near = path[rng.integers(0, path.shape[0], 40 * n_obs)] + rng.uniform(-40, 40, (40 * n_obs, 2))
         d_path = np.min(np.linalg.norm(near[:, None, :] - path[None, ::5, :], axis=-1), axis=1)
         ok = scene_map.driveable(near) & (d_path > 3.0)
+        ok &= _clear_of(near, np.zeros(near.shape[0]), np.full((near.shape[0], 2), 0.6), tree, 1.5)
         idx = np.flatnonzero(ok)[:n_obs]
         lwh = np.array([0.4, 0.4, 0.7]) + rng.random((idx.size, 3)) * np.array([0.2, 0.2, 0.4])
         parts.append(

@@ -111,9 +111,9 @@ class GroundModel:
     ) -> NDArrayFloat:
         """Range along each ray (city frame, unit ``directions`` (N,3)) to the ground; inf if none.
 
-        The crossing is bracketed by samples around the range at which the ray meets the level
-        plane under the sensor (scaled by fixed factors, so gentle slopes either way are found),
-        then refined by regula falsi on the bilinear height.
+        The crossing is bracketed starting from the range at which the ray meets the level plane
+        under the sensor, stepping towards the sensor (ground higher) or away (ground lower) by
+        fixed factors on the rays still open, then refined by regula falsi on the bilinear height.
         """
         o = np.asarray(origin_m, dtype=np.float64).reshape(3)
         d = np.asarray(directions, dtype=np.float64)
@@ -132,21 +132,47 @@ class GroundModel:
         if idx.size == 0:
             return out
         dd = d[idx]
-        t_plane = (h0 - o[2]) / dd[:, 2]
-        factors = np.array([0.55, 0.8, 1.0, 1.25, 1.7, 2.6, 5.0])
-        ts = np.minimum(t_plane[:, None] * factors[None, :], max_range_m)  # (N, K)
-        ts = np.concatenate([ts, np.full((idx.size, 1), max_range_m)], axis=1)
-        pts = o[None, None, :2] + ts[:, :, None] * dd[:, None, :2]
-        f = o[2] + ts * dd[:, 2:3] - self.height_at(pts)
-        below = f <= 0.0
-        first = np.argmax(below, axis=1)
-        ok = below[np.arange(idx.size), first]
-        sel = np.flatnonzero(ok)
-        k = first[sel]
-        b, fb = ts[sel, k], f[sel, k]
-        prev = np.maximum(k - 1, 0)
-        a = np.where(k > 0, ts[sel, prev], 0.0)
-        fa = np.where(k > 0, f[sel, prev], o[2] - h0)
+        t_plane = np.minimum((h0 - o[2]) / dd[:, 2], max_range_m)
+
+        def f(rows: np.ndarray, t: NDArrayFloat) -> NDArrayFloat:  # ray height above the ground at range t
+            sub = dd[rows]
+            return o[2] + t * sub[:, 2] - self.height_at(o[None, :2] + t[:, None] * sub[:, :2])
+
+        n = idx.size
+        a = np.zeros(n)  # last range known above the ground
+        fa = np.full(n, o[2] - h0)
+        b = np.full(n, np.nan)  # first range known below it
+        fb = np.full(n, np.nan)
+        all_rows = np.arange(n)
+        f1 = f(all_rows, t_plane)
+        under = f1 <= 0.0
+        b[under], fb[under] = t_plane[under], f1[under]
+        a[~under], fa[~under] = t_plane[~under], f1[~under]
+        # Ground higher than the plane: step back towards the sensor until above it.
+        rows = np.flatnonzero(under)
+        for fac in (0.8, 0.6, 0.4, 0.2):
+            if rows.size == 0:
+                break
+            t = t_plane[rows] * fac
+            ft = f(rows, t)
+            above = ft > 0.0
+            a[rows[above]], fa[rows[above]] = t[above], ft[above]
+            b[rows[~above]], fb[rows[~above]] = t[~above], ft[~above]
+            rows = rows[~above]
+        # (rows left here cross within 0.2 t_plane: bracket [0, 0.2 t_plane] as set above.)
+        # Ground lower than the plane: step away until under it, up to the maximum range.
+        rows = np.flatnonzero(~under & (t_plane < max_range_m))
+        for fac in (1.3, 1.8, 2.6, 4.0, 7.0, np.inf):
+            if rows.size == 0:
+                break
+            t = np.minimum(t_plane[rows] * fac, max_range_m)
+            ft = f(rows, t)
+            hit = ft <= 0.0
+            b[rows[hit]], fb[rows[hit]] = t[hit], ft[hit]
+            a[rows[~hit]], fa[rows[~hit]] = t[~hit], ft[~hit]
+            rows = rows[~hit & (t < max_range_m)]
+        sel = np.flatnonzero(np.isfinite(b))
+        a, fa, b, fb = a[sel], fa[sel], b[sel], fb[sel]
         sub = dd[sel]
         for _ in range(num_refine):
             t = a - fa * (b - a) / np.where(fb - fa == 0.0, -1e-12, fb - fa)

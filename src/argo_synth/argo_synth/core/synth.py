@@ -50,6 +50,7 @@ class SynthSummary:
     labels_per_sweep: list[int] = field(default_factory=list)
     render_ms: list[float] = field(default_factory=list)  # ray casting + noise, per sweep
     total_ms: list[float] = field(default_factory=list)  # render + labels + writing, per sweep
+    cpu_ms: list[float] = field(default_factory=list)  # process CPU time of the whole sweep
     setup_s: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
@@ -155,6 +156,7 @@ def synthesize(
     summary = SynthSummary(Path(out_dir), scenario.name, scenario.kind, setup_s=time.perf_counter() - t_setup)
     for k, frame in enumerate(scenario.frames):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         pose = frame.city_SE3_egovehicle
         inv = pose.inverse()
         d_static = np.linalg.norm(static_xy - pose.translation[:2], axis=1) - static_reach
@@ -187,6 +189,7 @@ def synthesize(
         summary.labels_per_sweep.append(len(labels))
         summary.render_ms.append(1e3 * (t1 - t0))
         summary.total_ms.append(1e3 * (time.perf_counter() - t0))
+        summary.cpu_ms.append(1e3 * (time.process_time() - c0))
         if on_sweep is not None:
             on_sweep(k, result)
     metadata = {
