@@ -52,6 +52,8 @@ def test_random_round_trip_and_nan() -> None:
 def test_bad_centerlines() -> None:
     with pytest.raises(InvalidQueryError, match="two distinct"):
         to_curvilinear(np.zeros((1, 2)), np.array([[1.0, 1.0], [1.0, 1.0]]))
+    with pytest.raises(InvalidQueryError, match="two distinct"):
+        to_curvilinear(np.zeros((1, 2)), np.array([[1.0, 1.0]]))
     with pytest.raises(InvalidQueryError, match="NaN"):
         to_curvilinear(np.zeros((1, 2)), np.array([[1.0, np.nan], [2.0, 1.0]]))
     with pytest.raises(InvalidQueryError, match="same length"):

@@ -5,7 +5,7 @@
 
 from .candidates import CandidateSearchConfig
 from .centerline_map import TopologyConfig
-from .city_map import CityMap
+from .city_map import CityMap, LocalRasters
 from .curvilinear import CurvilinearFrame, from_curvilinear, to_curvilinear
 from .errors import (
     InvalidQueryError,
@@ -26,6 +26,7 @@ __all__ = [
     "InvalidQueryError",
     "LaneSegment",
     "LaneSemanticLabel",
+    "LocalRasters",
     "MapError",
     "MapFormatError",
     "MissingLayerError",

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import shapely
 from shapely import STRtree
 
@@ -30,6 +31,17 @@ def as_points(points: NDArrayFloat, min_dim: int = 2, name: str = "points") -> N
         want = "(N,3)" if min_dim == 3 else "(N,2) or (N,3)"
         raise InvalidQueryError(f"{name} must be {want}, got shape {pts.shape}")
     return pts
+
+
+@dataclass(frozen=True)
+class LocalRasters:
+    """A square raster tile (see :meth:`CityMap.get_local_rasters`)."""
+
+    origin_xy: NDArrayFloat  # lower-left corner
+    resolution_m: float
+    driveable: NDArrayBool  # (H, W)
+    roi: NDArrayBool  # (H, W)
+    ground_height: npt.NDArray[np.float32]  # (H, W), NaN unknown
 
 
 @dataclass
@@ -202,6 +214,36 @@ class CityMap:
         pts = as_points(points)
         out: NDArrayBool = self.raster_layer(layer).values_at(pts) == 1
         return out
+
+    def get_local_rasters(
+        self, center_xy: NDArrayFloat, size_m: float, resolution_m: float = 1.0, max_cells: int = 4_000_000
+    ) -> LocalRasters:
+        """Square tile of the driveable area, ROI and ground height around ``center_xy``.
+
+        Cell (row, col) covers ``origin + (col, row)·res`` to ``+ res`` (row-major, origin at the
+        lower-left corner, rows growing with y); values are sampled at the cell centres.
+        """
+        c = np.asarray(center_xy, dtype=np.float64).reshape(-1)[:2]
+        if not np.isfinite(c).all():
+            raise InvalidQueryError(f"local map centre must be finite, got {c.tolist()}")
+        if not (np.isfinite(size_m) and size_m > 0 and np.isfinite(resolution_m) and resolution_m > 0):
+            raise InvalidQueryError(f"size_m and resolution_m must be positive, got {size_m}, {resolution_m}")
+        n = max(1, round(float(size_m) / float(resolution_m)))
+        if n * n > max_cells:
+            raise InvalidQueryError(f"local map of {n}x{n} cells exceeds the limit of {max_cells} cells")
+        origin = c - 0.5 * n * resolution_m
+        cols, rows = np.meshgrid(np.arange(n) + 0.5, np.arange(n) + 0.5)
+        pts = np.column_stack(
+            [origin[0] + cols.ravel() * resolution_m, origin[1] + rows.ravel() * resolution_m]
+        )
+        da_layer = self.driveable_layer()
+        roi_layer = self.roi
+        da = (da_layer.values_at(pts) == 1) if da_layer is not None else np.zeros(len(pts), dtype=bool)
+        roi = (roi_layer.values_at(pts) == 1) if roi_layer is not None else np.zeros(len(pts), dtype=bool)
+        gh = self.get_ground_height_at_xy(pts).astype(np.float32)
+        return LocalRasters(
+            origin, float(resolution_m), da.reshape(n, n), roi.reshape(n, n), gh.reshape(n, n)
+        )
 
     # ------------------------------------------------------------------ lanes
     def nearest_on_lanes(

@@ -44,6 +44,8 @@ class CurvilinearFrame:
         cl = cl[:, :2]
         if not np.isfinite(cl).all():
             raise InvalidQueryError("centerline holds NaN or inf")
+        if len(cl) < 2:
+            raise InvalidQueryError(f"centerline needs at least two distinct points, got {len(cl)}")
         d = cl[1:] - cl[:-1]
         lengths = np.sqrt(np.einsum("ij,ij->i", d, d))
         if not (lengths > 1e-9).all():

@@ -20,7 +20,7 @@ from .av1_map import av1_vector_map_files, load_av1_map_dir
 from .av2_map import is_av2_map_dir, load_av2_map_dir
 from .candidates import CandidateSearchConfig, candidate_centerlines
 from .centerline_map import TopologyConfig, centerline_npz_files, is_centerline_npz, load_centerline_npz
-from .city_map import GROUND_HEIGHT_THRESHOLD_M, CityMap, as_points
+from .city_map import GROUND_HEIGHT_THRESHOLD_M, CityMap, LocalRasters, as_points
 from .errors import MapFormatError, UnknownCityError
 from .lane_segment import LaneSegment, LaneSemanticLabel
 
@@ -150,6 +150,18 @@ class ArgoverseMap:
         pts = as_points(points)
         out: NDArrayFloat = pts[self.get_raster_layer_points_boolean(pts, "roi", city_name=city_name)]
         return out
+
+    def get_local_map(
+        self,
+        center_xy: NDArrayFloat,
+        size_m: float,
+        resolution_m: float = 1.0,
+        *,
+        city_name: str | None = None,
+        max_cells: int = 4_000_000,
+    ) -> LocalRasters:
+        """Driveable area, ROI and ground height on a square tile around ``center_xy`` (cache it)."""
+        return self.city(city_name).get_local_rasters(center_xy, size_m, resolution_m, max_cells)
 
     # ------------------------------------------------------------------ lanes
     def lane_segments(self, city_name: str | None = None) -> dict[int, LaneSegment]:

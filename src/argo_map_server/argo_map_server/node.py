@@ -1,0 +1,437 @@
+"""``map_server_node``: the Argoverse HD map as batched ROS 2 services and latched topics.
+
+Services (under ``service_prefix``, default ``/argo/map_server``): ``get_ground_height``,
+``filter_points``, ``get_lanes_in_box``, ``get_lanes_containing_points``,
+``get_nearest_centerline``, ``get_lane_segments``, ``get_candidate_centerlines``,
+``to_curvilinear``, ``from_curvilinear``, ``get_local_map``, ``render_bev``.
+Latched (reliable, transient-local, depth 1): ``/argo/map/lanes`` (MarkerArray) and
+``/argo/map/driveable_area`` (OccupancyGrid) of the default city.
+
+Bad requests (NaN, empty arrays, unknown ids or cities, off-map points, over the size limit) get
+per-item ``valid`` flags and a ``message``; a callback never raises into the executor.
+"""
+
+from __future__ import annotations
+
+import array
+import functools
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from argo_common.ros.qos import LATCHED_QOS
+from argo_map_server import conversions as conv
+from argo_map_server.core import (
+    ArgoverseMap,
+    CandidateSearchConfig,
+    CurvilinearFrame,
+    InvalidQueryError,
+    MapError,
+    TopologyConfig,
+)
+from argo_map_server.core.candidates import candidate_centerlines
+from argo_map_server.core.city_map import GROUND_HEIGHT_THRESHOLD_M, CityMap
+from argo_msgs.msg import LaneSegment as LaneSegmentMsg
+from argo_msgs.srv import (
+    FilterPoints,
+    FromCurvilinear,
+    GetCandidateCenterlines,
+    GetGroundHeight,
+    GetLanesContainingPoints,
+    GetLaneSegments,
+    GetLanesInBox,
+    GetLocalMap,
+    GetNearestCenterline,
+    RenderBev,
+    ToCurvilinear,
+)
+
+#: name: (default, description) — mirrored in config/map_server.yaml
+PARAMS: dict[str, tuple[Any, str]] = {
+    "map_path": ("", "AV1 map dir, AV2 log map dir (or log dir), centerline npz file or dir of them"),
+    "city": ("", "default city for requests with an empty city_name (empty: the only city loaded)"),
+    "service_prefix": ("/argo/map_server", "namespace of the services"),
+    "lanes_topic": ("/argo/map/lanes", "latched MarkerArray of the default city's centerlines"),
+    "driveable_area_topic": ("/argo/map/driveable_area", "latched OccupancyGrid of the driveable area"),
+    "map_frame": ("map", "frame of the city coordinates (REP 105 map)"),
+    "max_request_points": (1_000_000, "request size limit: points (or trajectory points) per call"),
+    "max_request_ids": (10_000, "request size limit: lane ids per GetLaneSegments call"),
+    "max_request_trajectories": (2_000, "request size limit: trajectories per GetCandidateCenterlines call"),
+    "max_local_map_cells": (4_000_000, "request size limit: cells of a GetLocalMap tile"),
+    "default_max_candidates": (6, "candidate centerlines per trajectory when a request says 0"),
+    "default_local_map_resolution_m": (1.0, "GetLocalMap resolution when a request says 0"),
+    "default_render_resolution_m": (0.2, "RenderBev resolution when a request says 0"),
+    "driveable_grid_resolution_m": (0.5, "cell size of the latched driveable-area OccupancyGrid"),
+    "driveable_grid_max_cells": (8_000_000, "the latched grid is coarsened until it fits this many cells"),
+    "marker_line_width_m": (0.15, "line width of the lane markers"),
+    "endpoint_tolerance_m": (0.1, "centerline-only maps: end/start distance that makes a successor"),
+}
+
+
+def _f64(values: Any) -> array.array:
+    return array.array("d", np.asarray(values, dtype=np.float64).tobytes())
+
+
+def _f32(values: Any) -> array.array:
+    return array.array("f", np.asarray(values, dtype=np.float32).tobytes())
+
+
+def _i64(values: Any) -> array.array:
+    return array.array("q", np.asarray(values, dtype=np.int64).tobytes())
+
+
+def _u32(values: Any) -> array.array:
+    return array.array("I", np.asarray(values, dtype=np.uint32).tobytes())
+
+
+def _bools(values: Any) -> list[bool]:
+    return np.asarray(values, dtype=bool).tolist()
+
+
+class MapServerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("map_server", **kwargs)
+        self.p = {
+            name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
+            for name, (default, desc) in PARAMS.items()
+        }
+        self.map: ArgoverseMap | None = None
+        self.load_error = "no map_path given"
+        if self.p["map_path"]:
+            t0 = time.perf_counter()
+            try:
+                self.map = ArgoverseMap.load(
+                    str(self.p["map_path"]),
+                    topology=TopologyConfig(endpoint_tolerance_m=float(self.p["endpoint_tolerance_m"])),
+                )
+                self.get_logger().info(
+                    f"loaded {self.p['map_path']}: cities {self.map.city_names} "
+                    f"({sum(len(self.map.lane_segments(c)) for c in self.map.city_names)} lanes) "
+                    f"in {time.perf_counter() - t0:.2f} s"
+                )
+            except MapError as exc:
+                self.load_error = f"map not loaded: {exc}"
+                self.get_logger().error(self.load_error)
+        else:
+            self.get_logger().error("parameter map_path is empty: every request will fail")
+        prefix = str(self.p["service_prefix"]).rstrip("/")
+        services: list[tuple[Any, str, Callable[[Any, Any], Any]]] = [
+            (GetGroundHeight, "get_ground_height", self._ground_height),
+            (FilterPoints, "filter_points", self._filter_points),
+            (GetLanesInBox, "get_lanes_in_box", self._lanes_in_box),
+            (GetLanesContainingPoints, "get_lanes_containing_points", self._lanes_containing),
+            (GetNearestCenterline, "get_nearest_centerline", self._nearest_centerline),
+            (GetLaneSegments, "get_lane_segments", self._lane_segments),
+            (GetCandidateCenterlines, "get_candidate_centerlines", self._candidates),
+            (ToCurvilinear, "to_curvilinear", self._to_curvilinear),
+            (FromCurvilinear, "from_curvilinear", self._from_curvilinear),
+            (GetLocalMap, "get_local_map", self._local_map),
+            (RenderBev, "render_bev", self._render_bev),
+        ]
+        self._services = [
+            self.create_service(srv, f"{prefix}/{name}", self._guard(name, fn)) for srv, name, fn in services
+        ]
+        self.lanes_pub = self.create_publisher(MarkerArray, str(self.p["lanes_topic"]), LATCHED_QOS)
+        self.grid_pub = self.create_publisher(OccupancyGrid, str(self.p["driveable_area_topic"]), LATCHED_QOS)
+        self._publish_latched()
+
+    # ------------------------------------------------------------------ helpers
+    def _header(self) -> Header:
+        return Header(stamp=self.get_clock().now().to_msg(), frame_id=str(self.p["map_frame"]))
+
+    def _default_city(self) -> CityMap | None:
+        if self.map is None:
+            return None
+        name = str(self.p["city"]) or (self.map.city_names[0] if self.map.city_names else "")
+        try:
+            return self.map.city(name)
+        except MapError as exc:
+            self.get_logger().error(f"parameter city: {exc}")
+            return None
+
+    def _publish_latched(self) -> None:
+        city = self._default_city()
+        if city is None:
+            return
+        header = self._header()
+        self.lanes_pub.publish(conv.lanes_marker_array(city, header, float(self.p["marker_line_width_m"])))
+        grid = conv.driveable_area_grid(
+            city,
+            float(self.p["driveable_grid_resolution_m"]),
+            header,
+            int(self.p["driveable_grid_max_cells"]),
+        )
+        if grid is not None:
+            self.grid_pub.publish(grid)
+        self.get_logger().info(
+            f"published {city.city_name} lanes on {self.p['lanes_topic']}"
+            + (f" and driveable area on {self.p['driveable_area_topic']}" if grid is not None else "")
+        )
+
+    def _guard(self, name: str, fn: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Any]:
+        """Every failure becomes ``success = False`` with a message; the node keeps serving."""
+
+        @functools.wraps(fn)
+        def wrapped(request: Any, response: Any) -> Any:
+            try:
+                if self.map is None:
+                    raise InvalidQueryError(self.load_error)
+                out = fn(request, response)
+                out.success = True  # per-item problems are in valid[] and message
+                return out
+            except (MapError, ValueError, TypeError, KeyError) as exc:
+                fresh = type(response)()
+                fresh.success = False
+                fresh.message = f"{name}: {exc}"
+                self.get_logger().warn(fresh.message, throttle_duration_sec=2.0)
+                return fresh
+            except Exception as exc:  # a bug must not take the map server down
+                fresh = type(response)()
+                fresh.success = False
+                fresh.message = f"{name}: internal error {exc!r}"
+                self.get_logger().error(fresh.message)
+                return fresh
+
+        return wrapped
+
+    def _city(self, city_name: str) -> CityMap:
+        assert self.map is not None
+        return self.map.city(city_name or str(self.p["city"]) or None)
+
+    def _xy(self, x: Any, y: Any, limit_key: str = "max_request_points") -> np.ndarray:
+        xs = np.asarray(x, dtype=np.float64)
+        ys = np.asarray(y, dtype=np.float64)
+        if xs.shape != ys.shape:
+            raise InvalidQueryError(f"x and y differ in length ({len(xs)} vs {len(ys)})")
+        limit = int(self.p[limit_key])
+        if len(xs) > limit:
+            raise InvalidQueryError(f"request of {len(xs)} points exceeds {limit_key}={limit}")
+        return np.column_stack([xs, ys])
+
+    @staticmethod
+    def _summary(valid: np.ndarray, what: str) -> str:
+        bad = int((~valid).sum())
+        if len(valid) == 0:
+            return "empty request"
+        return f"{bad} of {len(valid)} {what} invalid" if bad else ""
+
+    # ------------------------------------------------------------------ services
+    def _ground_height(self, req: GetGroundHeight.Request, resp: GetGroundHeight.Response) -> Any:
+        city = self._city(req.city_name)
+        xy = self._xy(req.x, req.y)
+        h = city.get_ground_height_at_xy(xy) if len(xy) else np.zeros(0)
+        valid = np.isfinite(h)
+        resp.height = _f64(h)
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (off the map, NaN input or no ground raster)")
+        if not city.has_ground_height:
+            resp.message = f"the {city.city_name} map has no ground-height raster"
+        return resp
+
+    def _filter_points(self, req: FilterPoints.Request, resp: FilterPoints.Response) -> Any:
+        city = self._city(req.city_name)
+        xy = self._xy(req.x, req.y)
+        finite = np.isfinite(xy).all(axis=1)
+        if req.mode == FilterPoints.Request.MODE_GROUND:
+            z = np.asarray(req.z, dtype=np.float64)
+            if z.shape != (len(xy),):
+                raise InvalidQueryError(
+                    f"MODE_GROUND needs z for every point ({len(z)} z for {len(xy)} points)"
+                )
+            if not city.has_ground_height:
+                raise InvalidQueryError(f"the {city.city_name} map has no ground-height raster")
+            thr = float(req.ground_threshold_m) or GROUND_HEIGHT_THRESHOLD_M
+            pts = np.column_stack([xy, z])
+            h = city.get_ground_height_at_xy(pts) if len(pts) else np.zeros(0)
+            valid = finite & np.isfinite(z) & np.isfinite(h)
+            keep = ~city.get_ground_points_boolean(pts, thr) if len(pts) else np.zeros(0, dtype=bool)
+            keep &= valid  # unknown ground: not kept, flagged invalid
+        elif req.mode in (FilterPoints.Request.MODE_NON_DRIVEABLE, FilterPoints.Request.MODE_ROI):
+            layer = "driveable_area" if req.mode == FilterPoints.Request.MODE_NON_DRIVEABLE else "roi"
+            keep = city.get_raster_layer_points_boolean(xy, layer) if len(xy) else np.zeros(0, dtype=bool)
+            valid = finite
+        else:
+            raise InvalidQueryError(f"unknown mode {req.mode} (0 ground, 1 non_driveable, 2 roi)")
+        resp.keep = _bools(keep)
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (NaN input or unknown ground height)")
+        return resp
+
+    def _lanes_in_box(self, req: GetLanesInBox.Request, resp: GetLanesInBox.Response) -> Any:
+        city = self._city(req.city_name)
+        ids = city.get_lane_ids_in_xy_bbox(float(req.x), float(req.y), float(req.radius_m))
+        resp.lane_ids = _i64(ids)
+        resp.message = "" if ids else "no lane in the box"
+        return resp
+
+    def _lanes_containing(
+        self, req: GetLanesContainingPoints.Request, resp: GetLanesContainingPoints.Response
+    ) -> Any:
+        city = self._city(req.city_name)
+        xy = self._xy(req.x, req.y)
+        pidx, ids = (
+            city.get_lane_ids_containing_points(xy) if len(xy) else (np.zeros(0, int), np.zeros(0, int))
+        )
+        counts = np.bincount(pidx, minlength=len(xy)) if len(xy) else np.zeros(0, int)
+        resp.lane_ids = _i64(ids)
+        resp.offsets = _u32(np.concatenate([[0], np.cumsum(counts)]))
+        valid = np.isfinite(xy).all(axis=1)
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (NaN input)")
+        return resp
+
+    def _nearest_centerline(
+        self, req: GetNearestCenterline.Request, resp: GetNearestCenterline.Response
+    ) -> Any:
+        city = self._city(req.city_name)
+        xy = self._xy(req.x, req.y)
+        row, dist, tangent = (
+            city.nearest_on_lanes(xy) if len(xy) else (np.zeros(0, int), np.zeros(0), np.zeros((0, 2)))
+        )
+        valid = row >= 0
+        ids = np.where(valid, city.lane_ids[np.maximum(row, 0)] if len(row) else row, -1)
+        conf = np.where(valid, city.confidence_from_distance(dist), 0.0)
+        resp.lane_ids = _i64(ids)
+        resp.direction_x = _f64(tangent[:, 0])
+        resp.direction_y = _f64(tangent[:, 1])
+        resp.confidence = _f32(conf)
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (NaN input)")
+        return resp
+
+    def _lane_segments(self, req: GetLaneSegments.Request, resp: GetLaneSegments.Response) -> Any:
+        city = self._city(req.city_name)
+        ids = list(req.ids)
+        if len(ids) > int(self.p["max_request_ids"]):
+            raise InvalidQueryError(
+                f"request of {len(ids)} ids exceeds max_request_ids={self.p['max_request_ids']}"
+            )
+        segs, valid = [], []
+        for lid in ids:
+            if city.has_lane(lid):
+                segs.append(conv.lane_segment_to_msg(city.lane(lid)))
+                valid.append(True)
+            else:
+                segs.append(LaneSegmentMsg(id=int(lid), left_neighbor_id=-1, right_neighbor_id=-1))
+                valid.append(False)
+        resp.segments = segs
+        resp.valid = valid
+        resp.message = self._summary(np.array(valid, dtype=bool), f"ids (not in the {city.city_name} map)")
+        return resp
+
+    def _candidates(
+        self, req: GetCandidateCenterlines.Request, resp: GetCandidateCenterlines.Response
+    ) -> Any:
+        city = self._city(req.city_name)
+        xy = self._xy(req.x, req.y)
+        offsets = np.asarray(req.traj_offsets, dtype=np.int64)
+        if len(offsets) == 0:
+            offsets = np.array([0, len(xy)])
+        if offsets[0] != 0 or offsets[-1] != len(xy) or (np.diff(offsets) < 0).any():
+            raise InvalidQueryError(
+                f"traj_offsets must rise from 0 to len(x)={len(xy)}, got {offsets[:3].tolist()}…{offsets[-1:].tolist()}"
+            )
+        n_traj = len(offsets) - 1
+        if n_traj > int(self.p["max_request_trajectories"]):
+            raise InvalidQueryError(
+                f"request of {n_traj} trajectories exceeds max_request_trajectories={self.p['max_request_trajectories']}"
+            )
+        k = int(req.max_candidates) or int(self.p["default_max_candidates"])
+        cfg = CandidateSearchConfig(max_candidates=k)
+        cands, out_off, valid = [], [0], []
+        for j in range(n_traj):
+            traj = xy[offsets[j] : offsets[j + 1]]
+            ok = len(traj) > 0 and np.isfinite(traj).any()
+            found = []
+            if ok:
+                try:
+                    found = candidate_centerlines(city, traj, cfg)
+                except InvalidQueryError:
+                    ok = False
+            cands.extend(conv.centerline_to_msg(c.lane_ids, c.centerline) for c in found)
+            out_off.append(len(cands))
+            valid.append(bool(ok and found))
+        resp.candidates = cands
+        resp.offsets = _u32(out_off)
+        resp.valid = valid
+        resp.message = self._summary(
+            np.array(valid, dtype=bool), "trajectories (empty, NaN or off the lane graph)"
+        )
+        return resp
+
+    def _frame(self, cx: Any, cy: Any) -> CurvilinearFrame:
+        cl = self._xy(cx, cy)
+        return CurvilinearFrame.from_centerline(cl)
+
+    def _to_curvilinear(self, req: ToCurvilinear.Request, resp: ToCurvilinear.Response) -> Any:
+        frame = self._frame(req.centerline_x, req.centerline_y)
+        xy = self._xy(req.x, req.y)
+        a, o = frame.to_curvilinear(xy) if len(xy) else (np.zeros(0), np.zeros(0))
+        valid = np.isfinite(a) & np.isfinite(o)
+        resp.a, resp.o = _f64(a), _f64(o)
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (NaN input)")
+        return resp
+
+    def _from_curvilinear(self, req: FromCurvilinear.Request, resp: FromCurvilinear.Response) -> Any:
+        frame = self._frame(req.centerline_x, req.centerline_y)
+        ao = self._xy(req.a, req.o)
+        xy = frame.from_curvilinear(ao[:, 0], ao[:, 1]) if len(ao) else np.zeros((0, 2))
+        valid = np.isfinite(xy).all(axis=1)
+        resp.x, resp.y = _f64(xy[:, 0]), _f64(xy[:, 1])
+        resp.valid = _bools(valid)
+        resp.message = self._summary(valid, "points (NaN input)")
+        return resp
+
+    def _local_map(self, req: GetLocalMap.Request, resp: GetLocalMap.Response) -> Any:
+        city = self._city(req.city_name)
+        res = float(req.resolution_m) or float(self.p["default_local_map_resolution_m"])
+        tile = city.get_local_rasters(
+            np.array([req.center_x, req.center_y]), float(req.size_m), res, int(self.p["max_local_map_cells"])
+        )
+        header = self._header()
+        resp.driveable = conv.grid_msg(tile.driveable, tile.origin_xy, tile.resolution_m, header)
+        resp.roi = conv.grid_msg(tile.roi, tile.origin_xy, tile.resolution_m, header)
+        resp.ground_height = _f32(tile.ground_height.reshape(-1))
+        missing = [n for n, ok in (("driveable area", city.driveable_layer() is not None),
+                                   ("ground height", city.has_ground_height)) if not ok]  # fmt: skip
+        resp.message = f"the {city.city_name} map has no {' or '.join(missing)}" if missing else ""
+        return resp
+
+    def _render_bev(self, req: RenderBev.Request, resp: RenderBev.Response) -> Any:
+        assert self.map is not None
+        city = self._city(req.city_name)
+        res = float(req.resolution_m) or float(self.p["default_render_resolution_m"])
+        img = self.map.render_local_map_bev_cv2(
+            np.array([req.center_x, req.center_y]), float(req.size_m), res, city_name=city.city_name
+        )
+        resp.image = conv.rgb_image_msg(img, self._header())
+        resp.message = ""
+        return resp
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MapServerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
