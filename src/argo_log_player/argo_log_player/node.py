@@ -7,6 +7,7 @@ executor thread serves ``~/pause``, ``~/resume`` and ``~/step``.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 
@@ -69,6 +70,13 @@ class LogPlayerNode(Node):
         start_paused = bool(
             param("start_paused", False, "wait for ~/resume or ~/step before the first frame")
         )
+        priority = int(
+            param(
+                "realtime_priority",
+                0,
+                "SCHED_FIFO priority of the publisher thread (Linux, needs CAP_SYS_NICE); 0 = normal scheduling",
+            )
+        )
 
         if not log_dir:
             raise LogPlayerError("parameter log_dir is required (-p log_dir:=/path/to/log)")
@@ -108,6 +116,7 @@ class LogPlayerNode(Node):
             on_warning=lambda text: self.get_logger().warning(text),
             on_done=self._on_done,
             item_size=lambda item: sum(len(b) for _, b in item),
+            publisher_priority=priority,
         )
         self.get_logger().info(
             f"{self.log.summary()}; replaying {len(self.plan)} events "
@@ -177,6 +186,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"log_player_node: error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    gc.freeze()  # long-lived objects out of the collector's way: shorter GC pauses on the publish path
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -14,3 +14,4 @@ log_player:
     base_frame: base_link
     queue_size: 64              # read-ahead frames
     start_paused: false         # wait for ~/resume or ~/step
+    realtime_priority: 0        # SCHED_FIFO priority of the publisher thread (needs CAP_SYS_NICE); 0 = normal

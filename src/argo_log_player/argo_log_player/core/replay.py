@@ -9,6 +9,7 @@ bounded queue, and a publisher thread that releases each item at its scheduled w
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
@@ -274,6 +275,7 @@ class Replayer(Generic[T]):
         clock_ns: Callable[[], int] = time.perf_counter_ns,
         item_size: Callable[[T], int] | None = None,
         loop_cache_bytes: int = 256 * 2**20,
+        publisher_priority: int = 0,
     ) -> None:
         if rate < 0 or not np.isfinite(rate):
             raise LogPlayerError(f"rate must be >= 0 (0 = as fast as possible), got {rate}")
@@ -300,6 +302,11 @@ class Replayer(Generic[T]):
         # When looping a log whose prepared items fit in ``loop_cache_bytes``, later passes replay
         # the items of the first pass instead of reading and converting again.
         self._item_size = item_size
+        # SCHED_FIFO priority of the publisher thread (Linux; 0 = normal scheduling). With it the
+        # thread wakes within tens of microseconds even on a loaded machine, so it sleeps until
+        # 0.3 ms before each send instead of spinning the last 1.5 ms.
+        self._priority = int(publisher_priority)
+        self._spin_ns = 1_500_000
         self._cache_budget = int(loop_cache_bytes) if loop and item_size is not None else 0
 
     # -- control -------------------------------------------------------------------------
@@ -361,6 +368,14 @@ class Replayer(Generic[T]):
         return False
 
     def _read_loop(self) -> None:
+        if self._priority > 0:
+            # The reader must keep the queue filled for the prioritised publisher: a larger CPU
+            # share (nice -10), not real-time, so it cannot starve the machine.
+            try:
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
+            except (AttributeError, OSError) as exc:
+                if self._on_warning:
+                    self._on_warning(f"cannot raise the reader thread's priority ({exc})")
         cache: list[tuple[Event, T]] | None = [] if self._cache_budget > 0 else None
         cache_complete = False
         cached_bytes = 0
@@ -413,17 +428,31 @@ class Replayer(Generic[T]):
             remaining = due_ns - self._clock()
             if remaining <= 0:
                 return
-            if remaining > 2_000_000:
+            if remaining > self._spin_ns + 500_000:
                 with self._cond:
                     if self._paused or self._reanchor:
                         return
-                    self._cond.wait((remaining - 1_500_000) * 1e-9)
+                    self._cond.wait((remaining - self._spin_ns) * 1e-9)
             else:
                 time.sleep(0)
 
+    def _set_priority(self) -> None:
+        if self._priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, os.sched_param(self._priority))
+            self._spin_ns = 300_000
+        except (AttributeError, OSError) as exc:
+            if self._on_warning:
+                self._on_warning(
+                    f"cannot give the publisher thread SCHED_FIFO priority {self._priority} ({exc}); using normal scheduling"
+                )
+
     def _publish_loop(self) -> None:
+        self._set_priority()
         wall0 = ds0 = 0
-        wall_start = self._clock()
+        wall_start: int | None = None  # first send: paused / priming time is not replay time
+        wall_end = 0
         first_ds: int | None = None
         pass_index = 0
         try:
@@ -474,6 +503,8 @@ class Replayer(Generic[T]):
                             wall0, ds0, due = self._clock(), event.timestamp_ns, self._clock()
                             self._reanchor = False
                 now = self._clock()
+                if wall_start is None:
+                    wall_start = now
                 t0 = time.perf_counter()
                 try:
                     self._publish(event, payload)
@@ -487,6 +518,7 @@ class Replayer(Generic[T]):
                         )
                     continue
                 self.stats.publish_s += time.perf_counter() - t0
+                wall_end = self._clock()
                 if self.rate > 0 and not self._paused:
                     self.stats.send_error_ns.append(now - due)
                 self.current_ns = event.timestamp_ns
@@ -501,7 +533,7 @@ class Replayer(Generic[T]):
                         self._step_done = event
                         self._step_event.set()
         finally:
-            self.stats.wall_s = (self._clock() - wall_start) * 1e-9
+            self.stats.wall_s = (wall_end - wall_start) * 1e-9 if wall_start is not None else 0.0
             self.finished.set()
             self._step_event.set()
             if self._on_done and not self._stop.is_set():

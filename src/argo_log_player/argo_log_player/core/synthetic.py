@@ -183,8 +183,10 @@ def write_av1_log(
         hz = 5 if cam.startswith("stereo") else 30
         folder = d / cam
         folder.mkdir(exist_ok=True)
+        # the cameras are not triggered together: phases spread over the ring's frame period
+        phase_ns = 1_000 + c * (1_000_000_000 // 30) // len(cameras)
         for k in range(round(duration_s * hz)):
-            ts = t0_ns + k * (1_000_000_000 // hz) + 1_000 * (c + 1)
+            ts = t0_ns + k * (1_000_000_000 // hz) + phase_ns
             (folder / f"{cam}_{ts}.jpg").write_bytes(stereo if cam.startswith("stereo") else ring)
     return d
 
