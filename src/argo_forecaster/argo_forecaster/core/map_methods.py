@@ -73,28 +73,50 @@ DEDUP_AHEAD_M = 80.0
 DEDUP_TOLERANCE_M = 1.0
 
 
+#: candidate centerlines are cut to the vertices within this radius of the agent's last
+#: observed point before their curvilinear frame is built (2 s behind, 3 s ahead at highway speed)
+CROP_RADIUS_M = 150.0
+
+CandidateFrame = tuple[CurvilinearFrame, NDArrayFloat, NDArrayFloat]  # frame, a and o of the obs
+
+
+def crop_centerline(
+    cl: NDArrayFloat, center_xy: NDArrayFloat, radius_m: float = CROP_RADIUS_M
+) -> NDArrayFloat:
+    """The contiguous run of ``cl`` from its first to its last vertex within ``radius_m``
+    (one more vertex kept at each end, so the segments through the circle stay whole)."""
+    near = np.flatnonzero(np.linalg.norm(cl - center_xy, axis=1) <= radius_m)
+    if near.size == 0:
+        return cl
+    lo, hi = max(int(near[0]) - 1, 0), min(int(near[-1]) + 2, len(cl))
+    return cl[lo:hi] if hi - lo >= 2 else cl
+
+
 def distinct_candidates(
     lines: list[NDArrayFloat],
-    last_xy: NDArrayFloat,
+    obs_xy: NDArrayFloat,
     ahead_m: float = DEDUP_AHEAD_M,
     tolerance_m: float = DEDUP_TOLERANCE_M,
-) -> list[NDArrayFloat]:
-    """Drop candidates that, over the ``ahead_m`` ahead of the agent's projection, stay within
-    ``tolerance_m`` of a better-ranked candidate (rank order kept)."""
-    kept: list[NDArrayFloat] = []
+) -> list[CandidateFrame]:
+    """The frames (with the observed (a, o)) of the candidates that the observation follows
+    without projection jumps, minus duplicates: a candidate whose ``ahead_m`` ahead of the
+    agent's projection stays within ``tolerance_m`` of a better-ranked one (rank order kept)."""
+    kept: list[CandidateFrame] = []
     probes: list[NDArrayFloat] = []
     s = np.linspace(0.0, ahead_m, 9)
     for cl in lines:
         try:
-            frame = CurvilinearFrame.from_centerline(cl)
+            frame = CurvilinearFrame.from_centerline(crop_centerline(cl, obs_xy[-1]))
         except (MapError, ValueError):
             continue
-        a0, _ = frame.to_curvilinear(np.asarray(last_xy, dtype=np.float64)[None])
-        a = np.minimum(a0[0] + s, frame.length_m)  # do not extrapolate past the end
-        probe = frame.from_curvilinear(a, np.zeros_like(a))
+        a, o = frame.to_curvilinear(obs_xy)
+        if not plausible_frame(a, o, max_offset_m=np.inf):
+            continue
+        ahead = np.minimum(a[-1] + s, frame.length_m)  # do not extrapolate past the end
+        probe = frame.from_curvilinear(ahead, np.zeros_like(ahead))
         if any(np.linalg.norm(probe - p, axis=1).max() < tolerance_m for p in probes):
             continue
-        kept.append(cl)
+        kept.append((frame, a, o))
         probes.append(probe)
     return kept
 
@@ -284,16 +306,16 @@ class MapPriorNearestNeighbourForecaster:
         self.fallback = NearestNeighbourForecaster(fallback_index)
         self.guesses = guesses
         self.max_candidates = max_candidates
-        self._last: tuple[tuple[str, bytes], list[NDArrayFloat]] | None = None
+        self._last: tuple[tuple[str, bytes], list[CandidateFrame]] | None = None
         self.name = "nn_map_prior_1g" if guesses == "one" else "nn_map_prior_mg"
 
-    def _candidates(self, obs: NDArrayFloat, city: str) -> list[NDArrayFloat]:
+    def _candidates(self, obs: NDArrayFloat, city: str) -> list[CandidateFrame]:
         """The map's candidates, ranked, asked once per observed trajectory (the last answer is
         kept, so scoring K = 1, 3, 6 of one sequence searches the lane graph once)."""
         key = (city, obs.tobytes())
         if self._last is None or self._last[0] != key:
             lines = candidate_centerlines(self.map_api, obs, city, max(self.max_candidates, 1))
-            self._last = (key, distinct_candidates(lines, obs[-1]))
+            self._last = (key, distinct_candidates(lines, obs))
         return self._last[1]
 
     def n_centerlines(self, k: int) -> int:
@@ -303,16 +325,7 @@ class MapPriorNearestNeighbourForecaster:
         obs = scene.agent.xy
         if obs.shape[0] != OBS_LEN:
             obs = resample_uniform(scene.agent.timestamps_s, obs, OBS_LEN)
-        lines = self._candidates(obs, scene.city_name)[: self.n_centerlines(k)]
-        frames = []
-        for cl in lines:
-            try:
-                frame = CurvilinearFrame.from_centerline(cl)
-            except ValueError:
-                continue
-            a, o = frame.to_curvilinear(obs)
-            if plausible_frame(a, o, max_offset_m=np.inf):
-                frames.append((frame, a, o))
+        frames = self._candidates(obs, scene.city_name)[: self.n_centerlines(k)]
         if not frames:
             return self.fallback.predict(scene, k)
         m = math.ceil(k / len(frames))  # 1 for 1-G with enough candidates
