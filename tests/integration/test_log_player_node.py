@@ -240,3 +240,38 @@ def test_bad_log_dir_exits_2_with_one_line(tmp_path: Path) -> None:
         f"log_player_node: error: {tmp_path / 'empty'}: empty directory"
     ]
     assert time.monotonic() - t0 < 60
+
+
+def test_forecasting_csv_mode(argoverse_data: Path, ros_node, spin) -> None:
+    from argo_common.core.forecasting_csv import read_forecasting_csv
+
+    csv = argoverse_data / "av1/forecasting/sample/2645.csv"
+    table = read_forecasting_csv(csv)
+    player = _player(csv, rate=0.0, start_paused=True)
+    try:
+        objects: list[TrackedObjectArray] = []
+        tfs: list[TFMessage] = []
+        ros_node.create_subscription(TrackedObjectArray, "/argo/ground_truth/objects", objects.append, 100)
+        ros_node.create_subscription(TFMessage, "/tf", tfs.append, 100)
+        nodes = [player, ros_node]
+        _wait_matched(player, spin, nodes, ["/argo/ground_truth/objects", "/tf"])
+        player.replayer.resume()
+        n = table.unique_timestamps().shape[0]
+        assert spin(nodes, lambda: len(objects) == n and len(tfs) == n, timeout_s=20)
+        k = 10
+        msg = objects[k]
+        assert msg.header.frame_id == "map" and time_to_ns(msg.header.stamp) == round(
+            table.unique_timestamps()[k] * 1e9
+        )
+        rows = table.timestamps_s == table.unique_timestamps()[k]
+        ref = dict(zip(table.track_ids[rows], table.xy[rows]))
+        assert {o.track_id for o in msg.objects} == set(ref)
+        for o in msg.objects:
+            np.testing.assert_allclose(
+                [o.pose.pose.position.x, o.pose.pose.position.y], ref[o.track_id], atol=1e-6
+            )
+        _, av_xy = table.track(table.track_id_of("AV"))
+        tf = tfs[k].transforms[0].transform.translation
+        np.testing.assert_allclose([tf.x, tf.y], av_xy[k], atol=1e-9)
+    finally:
+        player.destroy_node()

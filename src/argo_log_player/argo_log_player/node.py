@@ -130,6 +130,9 @@ class LogPlayerNode(Node):
         return frame_to_serialized(frame, self.log, self.names, self.frames)
 
     def _publish(self, event: Event, item: Item) -> None:
+        if not self.context.ok():  # shutting down (Ctrl-C): end the replay quietly
+            self.replayer.request_stop()
+            return
         if self.publish_clock and event.timestamp_ns != self._last_clock_ns:
             self.pubs[self.names.clock].publish(serialize(clock_msg(event.timestamp_ns)))
             self._last_clock_ns = event.timestamp_ns

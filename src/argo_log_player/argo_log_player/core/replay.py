@@ -326,6 +326,12 @@ class Replayer(Generic[T]):
             if t is not threading.current_thread():
                 t.join(timeout_s)
 
+    def request_stop(self) -> None:
+        """Ask both threads to end, without waiting (safe from the publish callback)."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+
     @property
     def paused(self) -> bool:
         return self._paused
