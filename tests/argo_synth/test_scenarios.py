@@ -222,3 +222,26 @@ def test_cli_procedural_writes_a_plainly_procedural_log(tmp_path: Path) -> None:
         labels = log.labels(int(t))
         assert len(labels) >= 5 and all(o.num_points >= 1 for o in labels)
     assert ArgoverseMap.load(out / "map").city_names == ["SYN"]
+
+
+def test_procedural_traffic_is_deterministic_per_seed() -> None:
+    def fingerprint(seed: int) -> list[tuple[str, ...]]:
+        sc = procedural_scenario(seed=seed, num_sweeps=25, num_vehicles=8, num_pedestrians=2)
+        return [(f.track_ids, f.boxes_city.centers_m.round(9).tobytes()) for f in sc.frames]
+
+    assert fingerprint(4) == fingerprint(4)
+    assert fingerprint(4) != fingerprint(5)
+
+
+def test_av2_inputs_that_cannot_be_used_are_named(tmp_path: Path) -> None:
+    from argo_synth.core.errors import ScenarioError
+    from argo_synth.core.scenarios.av2 import load_av2_scenario
+
+    log = tmp_path / "log"
+    log.mkdir()
+    (log / "annotations.feather").write_bytes(b"not a feather file")
+    with pytest.raises(ScenarioError, match="city_SE3_egovehicle.feather"):
+        load_av2_scenario(log)
+    (log / "city_SE3_egovehicle.feather").write_bytes(b"nor this")
+    with pytest.raises(ScenarioError, match=r"annotations\.feather: cannot read"):
+        load_av2_scenario(log)
