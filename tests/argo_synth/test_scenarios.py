@@ -240,7 +240,7 @@ def test_av2_inputs_that_cannot_be_used_are_named(tmp_path: Path) -> None:
     log = tmp_path / "log"
     log.mkdir()
     (log / "annotations.feather").write_bytes(b"not a feather file")
-    with pytest.raises(ScenarioError, match="city_SE3_egovehicle.feather"):
+    with pytest.raises(ScenarioError, match=r"city_SE3_egovehicle\.feather: missing"):
         load_av2_scenario(log)
     (log / "city_SE3_egovehicle.feather").write_bytes(b"nor this")
     with pytest.raises(ScenarioError, match=r"annotations\.feather: cannot read"):
