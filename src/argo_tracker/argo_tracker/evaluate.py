@@ -231,7 +231,13 @@ def write_plots(out_dir: Path, runs: list[LogRun], results: dict[str, RangeMetri
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="argo-eval-tracking", description=__doc__.split("\n\n")[0])
     p.add_argument("--logs", nargs="+", required=True, type=Path, help="AV1 tracking / AV2 sensor log dirs")
-    p.add_argument("--map", type=Path, default=None, help="HD map path (default: each log's <log>/map)")
+    p.add_argument(
+        "--map",
+        nargs="+",
+        type=Path,
+        default=None,
+        help="HD map path: one for all logs, or one per log (default: each log's <log>/map)",
+    )
     p.add_argument("--classes", nargs="+", default=["VEHICLE"], help="evaluated classes (AV1 names)")
     p.add_argument("--ranges", nargs="+", type=float, default=[30.0, 50.0, 100.0])
     p.add_argument("--ground", choices=("map", "plane"), default=None)
@@ -255,15 +261,22 @@ def main(argv: list[str] | None = None) -> int:
         for p, log in zip(args.logs, logs):
             if not log.has_labels:
                 raise EvaluationError(f"{p}: log has no labels to evaluate against")
-        shared_map = load_map(args.map) if args.map is not None else None
+        if args.map is not None and len(args.map) not in (1, len(args.logs)):
+            raise EvaluationError(
+                f"--map takes one path or one per log ({len(args.logs)}), got {len(args.map)}"
+            )
         maps = []
-        for p in args.logs:
-            if shared_map is not None:
-                maps.append(shared_map)
+        loaded: dict[Path, Any] = {}
+        for n, p in enumerate(args.logs):
+            if args.map is not None:
+                mp = args.map[0] if len(args.map) == 1 else args.map[n]
             elif (p / "map").is_dir():
-                maps.append(load_map(p / "map"))
+                mp = p / "map"
             else:
                 raise EvaluationError(f"{p}: no --map given and the log has no map/ folder")
+            if mp not in loaded:
+                loaded[mp] = load_map(mp)
+            maps.append(loaded[mp])
         cfg = load_config(args.config)
         if args.ground is not None:
             cfg.ground.method = args.ground

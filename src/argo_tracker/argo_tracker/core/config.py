@@ -56,8 +56,25 @@ class DetectionConfig:
     max_width_m: float = 3.5
     min_height_m: float = 0.7
     max_height_m: float = 3.2
-    min_volume_m3: float = 0.8
+    #: A segment's own points must span at least this much in z (a single scan line does not).
+    min_vertical_extent_m: float = 0.25
+    #: The segment height is this percentile of its points' z above the ground.
+    height_percentile: float = 95.0
+    #: Volume of the BEV rectangle x height: low, because a car seen end-on is a thin sliver.
+    min_volume_m3: float = 0.1
     max_volume_m3: float = 60.0
+    #: Segments closer than this (bounding-box centres) merge when the union still fits a vehicle.
+    merge_distance_m: float = 3.0
+    #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
+    #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
+    #: cells is dropped (1.0 disables the test).
+    tall_cap_m: float = 3.0
+    max_tall_fraction: float = 0.3
+    #: Complete a partially seen segment towards the predefined box on the side hidden from the
+    #: sensor (off: the paper's plain smallest-enclosing-circle centre).
+    complete_hidden_side: bool = True
+    #: A segment this thin (its min-area rectangle's width) shows a single face of a car.
+    single_face_max_width_m: float = 0.35
     #: The one predefined vehicle box of the paper (length, width, height).
     box_size_m: tuple[float, float, float] = (4.5, 1.9, 1.6)
 

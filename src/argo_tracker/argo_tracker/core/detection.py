@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from argo_common.core.typing import NDArrayFloat
 from argo_tracker.core.config import DetectionConfig
@@ -51,16 +52,129 @@ def min_area_rect(xy: NDArrayFloat) -> tuple[NDArrayFloat, float, float, float]:
     return np.array([cx, cy], dtype=np.float64), float(w), float(h), float(yaw)
 
 
+def hidden_side_shift(
+    center_xy: NDArrayFloat,
+    length_m: float,
+    width_m: float,
+    rect_yaw_rad: float,
+    sensor_xy: NDArrayFloat,
+    box_size_m: tuple[float, float, float],
+) -> tuple[NDArrayFloat, float]:
+    """Shift of a partially seen segment's centre towards the predefined box, and the box heading.
+
+    Used for single-face segments (a thin line of points: only the side or only the rear seen),
+    where the smallest enclosing circle puts the centre on that face, up to half a car length
+    off. A LiDAR sees the faces of a car that look at it; the hidden part lies on the far side. The
+    box's length goes along the rectangle's long axis when that side is longer than a car is
+    wide (a side view), else across it (an end-face view). Along each axis the visible extent
+    falls short of the box by a deficit; the centre moves by half of it away from the sensor.
+    Returns (shift (2,), heading of the box length axis, mod pi).
+    """
+    box_l, box_w = float(box_size_m[0]), float(box_size_m[1])
+    u = np.array([np.cos(rect_yaw_rad), np.sin(rect_yaw_rad)])  # rectangle long axis
+    v = np.array([-u[1], u[0]])
+    if length_m >= box_w + 0.5:
+        ext_u, ext_v, yaw = box_l, box_w, rect_yaw_rad
+    else:
+        ext_u, ext_v, yaw = box_w, box_l, rect_yaw_rad + np.pi / 2
+    ray = np.asarray(center_xy, dtype=np.float64)[:2] - np.asarray(sensor_xy, dtype=np.float64)[:2]
+    ray /= max(float(np.hypot(ray[0], ray[1])), 1e-6)
+    shift = np.zeros(2)
+    for axis, ext, seen in ((u, ext_u, length_m), (v, ext_v, width_m)):
+        along = float(ray @ axis)
+        if abs(along) > 0.2:  # this axis points (partly) away from the sensor: hidden side known
+            shift += np.sign(along) * 0.5 * max(ext - seen, 0.0) * axis
+    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2
+    return shift, float(yaw)
+
+
+def drop_tall_segments(
+    xy: NDArrayFloat, labels: np.ndarray, tall_xy: NDArrayFloat, cell_m: float, max_fraction: float
+) -> np.ndarray:
+    """Relabel to -1 the segments whose BEV cells continue above the height cap in more than
+    ``max_fraction`` of their points (walls, fences, poles; a car has nothing right above it)."""
+    sel = labels >= 0
+    if not np.any(sel) or len(tall_xy) == 0:
+        return labels
+    ij = np.floor(xy[sel] / cell_m).astype(np.int64)
+    tj = np.floor(np.asarray(tall_xy) / cell_m).astype(np.int64)
+    key = ij[:, 0] * 4_000_037 + ij[:, 1]
+    tkey = np.unique(tj[:, 0] * 4_000_037 + tj[:, 1])
+    tall = np.isin(key, tkey, assume_unique=False)
+    lab = labels[sel]
+    n = int(lab.max()) + 1
+    frac = np.bincount(lab, weights=tall.astype(np.float64), minlength=n) / np.maximum(
+        np.bincount(lab, minlength=n), 1
+    )
+    bad = frac > max_fraction
+    return np.where((labels >= 0) & bad[np.maximum(labels, 0)], -1, labels)
+
+
+def merge_fragments(
+    xy: NDArrayFloat, labels: np.ndarray, merge_distance_m: float, max_length_m: float, max_width_m: float
+) -> np.ndarray:
+    """Join segments that are pieces of one vehicle (a car split by a gap in its returns).
+
+    Segments whose bounding-box centres are within ``merge_distance_m`` are merged when the
+    union still fits a vehicle (min-area rectangle within the length / width gates); pairs are
+    tried nearest first, through a union-find over segment ids.
+    """
+    sel = labels >= 0
+    if merge_distance_m <= 0 or not np.any(sel):
+        return labels
+    lab = labels[sel]
+    pts = np.asarray(xy)[sel, :2]
+    order = np.argsort(lab, kind="stable")
+    lab, pts = lab[order], pts[order]
+    seg_ids, starts = np.unique(lab, return_index=True)
+    if len(seg_ids) < 2:
+        return labels
+    lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
+    hi = np.stack([np.maximum.reduceat(pts[:, 0], starts), np.maximum.reduceat(pts[:, 1], starts)], 1)
+    centres = 0.5 * (lo + hi)
+    pairs = cKDTree(centres).query_pairs(merge_distance_m, output_type="ndarray")
+    if len(pairs) == 0:
+        return labels
+    d = np.hypot(*(centres[pairs[:, 0]] - centres[pairs[:, 1]]).T)
+    ends = np.r_[starts[1:], len(lab)]
+    parent = np.arange(len(seg_ids))
+    members: dict[int, list[int]] = {i: [i] for i in range(len(seg_ids))}
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = int(parent[i])
+        return i
+
+    for a, b in pairs[np.argsort(d)]:  # a few candidate pairs per sweep
+        ra, rb = root(int(a)), root(int(b))
+        if ra == rb:
+            continue
+        union = np.concatenate([pts[starts[m] : ends[m]] for m in members[ra] + members[rb]])
+        _, length, width, _ = min_area_rect(union)
+        if length <= max_length_m and width <= max_width_m:
+            parent[rb] = ra
+            members[ra] += members.pop(rb)
+    roots = np.array([root(i) for i in range(len(seg_ids))])
+    remap = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
+    remap[seg_ids] = seg_ids[roots]
+    out = labels.copy()
+    out[sel] = remap[labels[sel]]
+    return out
+
+
 def detect_vehicles(
     points_city: NDArrayFloat,
     labels: np.ndarray,
     ground_height: NDArrayFloat | None,
     config: DetectionConfig,
+    sensor_xy: NDArrayFloat | None = None,
 ) -> Detections:
     """Gate the segments of ``labels`` (-1 = none) and return the vehicle detections.
 
     ``ground_height`` (N,) is the ground under each point (NaN unknown): the segment height is
-    measured from it when known, else from the segment's lowest point.
+    measured from it when known, else from the segment's lowest point. With ``sensor_xy`` (the
+    LiDAR position, city frame) and ``config.complete_hidden_side``, the centre is completed
+    towards the predefined box on the side hidden from the sensor (see ``hidden_side_shift``).
     """
     sel = labels >= 0
     if not np.any(sel):
@@ -94,18 +208,28 @@ def detect_vehicles(
     for k in np.flatnonzero(coarse):  # a loop over candidate segments (tens), never over points
         seg_xy = pts[starts[k] : ends[k], :2]
         _, length, width, yaw = min_area_rect(seg_xy)
-        volume = length * width * height[k]
+        # Robust height: a few overhanging points (branches, signs) must not fail the gate.
+        z_lo, z_hi = np.percentile(
+            z[starts[k] : ends[k]], [100.0 - config.height_percentile, config.height_percentile]
+        )
+        seg_h = float(z_hi - base[k])
+        if z_hi - z_lo < config.min_vertical_extent_m:  # one scan line: a roof edge, a kerb, a rail
+            continue
+        volume = length * width * seg_h
         if not (
             config.min_length_m <= length <= config.max_length_m
             and width <= config.max_width_m
-            and config.min_height_m <= height[k] <= config.max_height_m
+            and config.min_height_m <= seg_h <= config.max_height_m
             and config.min_volume_m3 <= volume <= config.max_volume_m3
         ):
             continue
         c, r = smallest_enclosing_circle(seg_xy)
+        if config.complete_hidden_side and sensor_xy is not None and width <= config.single_face_max_width_m:
+            shift, yaw = hidden_side_shift(c, length, width, yaw, sensor_xy, config.box_size_m)
+            c = c + shift
         centers.append([c[0], c[1], base[k] + 0.5 * box_h])
         radii.append(r)
-        extents.append([length, width, height[k]])
+        extents.append([length, width, seg_h])
         yaws.append(yaw)
         npts.append(int(counts[k]))
         xy_list.append(seg_xy)

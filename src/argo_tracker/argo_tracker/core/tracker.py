@@ -21,7 +21,7 @@ from argo_tracker.core import motion
 from argo_tracker.core.association import associate
 from argo_tracker.core.camera_mask import PinholeCamera, clusters_supported_by_masks
 from argo_tracker.core.config import TrackerConfig
-from argo_tracker.core.detection import Detections, detect_vehicles
+from argo_tracker.core.detection import Detections, detect_vehicles, drop_tall_segments, merge_fragments
 from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
@@ -172,6 +172,10 @@ class Tracker:
                 self._rng,
             )
         keep = ~is_ground & (above <= cfg.roi.max_height_above_ground_m)
+        # Points just above the segmentation cap mark tall structures (walls, poles, trunks).
+        tall_xy = p_city[
+            (above > cfg.roi.max_height_above_ground_m) & (above <= cfg.detection.tall_cap_m), :2
+        ]
         idx, p_ego, p_city, above, on_drive = (
             idx[keep],
             p_ego[keep],
@@ -201,7 +205,18 @@ class Tracker:
         # 4. Detection ---------------------------------------------------------------------------
         t0 = time.perf_counter()
         ground_z = p_city[:, 2] - above
-        dets = detect_vehicles(p_city, labels, ground_z, cfg.detection)
+        if cfg.detection.max_tall_fraction < 1.0 and len(tall_xy):
+            labels = drop_tall_segments(
+                p_city[:, :2], labels, tall_xy, cfg.segmentation.voxel_size_m, cfg.detection.max_tall_fraction
+            )
+        labels = merge_fragments(
+            p_city,
+            labels,
+            cfg.detection.merge_distance_m,
+            cfg.detection.max_length_m,
+            cfg.detection.max_width_m,
+        )
+        dets = detect_vehicles(p_city, labels, ground_z, cfg.detection, city_SE3_egovehicle.translation[:2])
         timings["detection"] = (time.perf_counter() - t0) * 1e3
 
         # 5. Association (on predicted positions) -------------------------------------------------
