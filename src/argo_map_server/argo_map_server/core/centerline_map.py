@@ -86,13 +86,20 @@ def load_centerline_npz(path: Path, config: TopologyConfig | None = None) -> Cit
     off = offsets.tolist()
     roff = ring_off.tolist()
     lanes: dict[int, LaneSegment] = {}
+    new = LaneSegment.unchecked  # shapes validated above for the whole file
     for i, lid in enumerate(ids):
-        lanes[lid] = LaneSegment(
+        lanes[lid] = new(
             id=lid,
             centerline=points[off[i] : off[i + 1]],
             polygon=rings[roff[i] : roff[i + 1]],
+            is_intersection=False,
+            turn_direction="NONE",
+            has_traffic_control=False,
             predecessors=[ids[j] for j in predecessors[i]],
             successors=[ids[j] for j in successors[i]],
+            l_neighbor_id=None,
+            r_neighbor_id=None,
+            lane_type="VEHICLE",
         )
     city_map = CityMap(
         city_name=city,

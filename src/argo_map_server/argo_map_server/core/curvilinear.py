@@ -35,6 +35,13 @@ class CurvilinearFrame:
     lengths: NDArrayFloat  # (K-1,)
     arc_starts: NDArrayFloat  # (K-1,) arc length at each segment start
     miters: NDArrayFloat  # (K,2), m_k · n = 1 for adjacent normals
+    # per-segment constants of the solve: p·T − v0·T, p·N − v0·N, miter terms, strip bounds
+    _basis: NDArrayFloat  # (2, 2(K-1)): [tangents | normals]ᵀ as columns
+    _offset: NDArrayFloat  # (2(K-1),): v0·t and v0·n
+    _m0t: NDArrayFloat
+    _dmt: NDArrayFloat
+    _lo: NDArrayFloat
+    _hi: NDArrayFloat
 
     @classmethod
     def from_centerline(cls, centerline: NDArrayFloat) -> CurvilinearFrame:
@@ -47,29 +54,37 @@ class CurvilinearFrame:
         if len(cl) < 2:
             raise InvalidQueryError(f"centerline needs at least two distinct points, got {len(cl)}")
         d = cl[1:] - cl[:-1]
-        lengths = np.sqrt(np.einsum("ij,ij->i", d, d))
+        lengths = np.sqrt(_rowdot(d, d))
         if not (lengths > 1e-9).all():
             keep = np.concatenate([[True], lengths > 1e-9])
             cl = cl[keep]
             if len(cl) < 2:
                 raise InvalidQueryError("centerline needs at least two distinct points")
             d = cl[1:] - cl[:-1]
-            lengths = np.sqrt(np.einsum("ij,ij->i", d, d))
+            lengths = np.sqrt(_rowdot(d, d))
         tangents = d / lengths[:, None]
-        normals = np.stack([-tangents[:, 1], tangents[:, 0]], axis=1)
-        arc_starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+        normals = np.column_stack([-tangents[:, 1], tangents[:, 0]])
+        arc_starts = np.zeros(len(lengths))
+        np.cumsum(lengths[:-1], out=arc_starts[1:])
         miters = np.empty((len(cl), 2))
         miters[0] = normals[0]
         miters[-1] = normals[-1]
         if len(cl) > 2:
-            bis = normals[:-1] + normals[1:]
-            norm_bis = np.sqrt(np.einsum("ij,ij->i", bis, bis))
-            ok = norm_bis > 1e-9
-            bis_unit = np.where(ok[:, None], bis / np.where(ok, norm_bis, 1.0)[:, None], normals[1:])
-            cos_half = np.einsum("ij,ij->i", bis_unit, normals[1:])
-            scale = 1.0 / np.maximum(cos_half, 1.0 / _MAX_MITER_SCALE)
-            miters[1:-1] = bis_unit * scale[:, None]
-        return cls(cl, tangents, normals, lengths, arc_starts, miters)
+            # the vector m with m·n₁ = m·n₂ = 1 for unit normals is (n₁ + n₂) / (1 + n₁·n₂)
+            n1, n2 = normals[:-1], normals[1:]
+            c = 1.0 + _rowdot(n1, n2)
+            miters[1:-1] = (n1 + n2) / np.maximum(c, 2.0 / _MAX_MITER_SCALE**2)[:, None]
+        v0 = cl[:-1]
+        basis = np.concatenate([tangents, normals], axis=0).T
+        offset = np.concatenate([_rowdot(v0, tangents), _rowdot(v0, normals)])
+        m0t = _rowdot(miters[:-1], tangents)
+        dmt = _rowdot(miters[1:] - miters[:-1], tangents)
+        nseg = len(lengths)
+        lo = np.full(nseg, -1e-9)
+        hi = np.full(nseg, 1.0 + 1e-9)
+        lo[0] = -np.inf
+        hi[-1] = np.inf
+        return cls(cl, tangents, normals, lengths, arc_starts, miters, basis, offset, m0t, dmt, lo, hi)
 
     @property
     def length_m(self) -> float:
@@ -77,13 +92,13 @@ class CurvilinearFrame:
 
     def to_curvilinear(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
         pts = _as_points(xy)
+        finite = np.isfinite(pts).all(axis=1)
+        nseg = len(self.lengths)
+        if finite.all() and len(pts) * nseg <= _CHUNK_ELEMS:
+            return self._solve(pts)
         n = len(pts)
         a = np.full(n, np.nan)
         o = np.full(n, np.nan)
-        finite = np.isfinite(pts).all(axis=1)
-        if not finite.any():
-            return a, o
-        nseg = len(self.lengths)
         step = max(1, _CHUNK_ELEMS // max(nseg, 1))
         idx_all = np.flatnonzero(finite)
         for start in range(0, len(idx_all), step):
@@ -92,36 +107,28 @@ class CurvilinearFrame:
         return a, o
 
     def _solve(self, p: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-        v0 = self.vertices[:-1]  # (S,2)
-        rel = p[:, None, :] - v0[None, :, :]  # (N,S,2)
-        o = np.einsum("nsk,sk->ns", rel, self.normals)  # signed distance to each segment's line
-        m0 = self.miters[:-1]
-        m1 = self.miters[1:]
-        num = np.einsum("nsk,sk->ns", rel, self.tangents) - o * np.einsum("sk,sk->s", m0, self.tangents)
-        den = self.lengths[None, :] + o * np.einsum("sk,sk->s", m1 - m0, self.tangents)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = num / den
         nseg = len(self.lengths)
-        lo = np.zeros(nseg)
-        hi = np.ones(nseg)
-        lo[0] = -np.inf
-        hi[-1] = np.inf
-        inside = (t >= lo - 1e-9) & (t <= hi + 1e-9) & (den > 0)
+        proj = p @ self._basis  # (N, 2S): p·t_s, then p·n_s
+        proj -= self._offset
+        along = proj[:, :nseg]  # (p − v0)·t
+        o = proj[:, nseg:]  # signed distance to each segment's line
+        num = along - o * self._m0t
+        den = self.lengths + o * self._dmt
+        t = np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
+        inside = (t >= self._lo) & (t <= self._hi)
         cost = np.where(inside, np.abs(o), np.inf)
         best = np.argmin(cost, axis=1)
         rows = np.arange(len(p))
+        tb = t[rows, best]
+        ob = o[rows, best]
         none = ~np.isfinite(cost[rows, best])
         if none.any():
             # Outside every strip (|o| beyond the radius of curvature): nearest foot point instead.
-            best[none] = _nearest_segment(p[none], self)
-        tb = t[rows, best]
-        ob = o[rows, best]
-        if none.any():
-            rel_n = p[none] - v0[best[none]]
-            tb[none] = np.clip(
-                np.einsum("nk,nk->n", rel_n, self.tangents[best[none]]) / self.lengths[best[none]], 0, 1
-            )
-            ob[none] = np.einsum("nk,nk->n", rel_n, self.normals[best[none]])
+            seg = _nearest_segment(p[none], self)
+            best[none] = seg
+            rel_n = p[none] - self.vertices[seg]
+            tb[none] = np.clip(np.einsum("nk,nk->n", rel_n, self.tangents[seg]) / self.lengths[seg], 0, 1)
+            ob[none] = np.einsum("nk,nk->n", rel_n, self.normals[seg])
         a = self.arc_starts[best] + tb * self.lengths[best]
         return a, ob
 
@@ -138,6 +145,12 @@ class CurvilinearFrame:
         out: NDArrayFloat = self.vertices[seg] + (t * self.lengths[seg])[:, None] * self.tangents[seg]
         out = out + o[:, None] * m
         return out
+
+
+def _rowdot(a: NDArrayFloat, b: NDArrayFloat) -> NDArrayFloat:
+    """Row-wise dot product of two (N,2) arrays (cheaper than einsum for short arrays)."""
+    out: NDArrayFloat = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+    return out
 
 
 def _nearest_segment(p: NDArrayFloat, f: CurvilinearFrame) -> NDArrayInt:

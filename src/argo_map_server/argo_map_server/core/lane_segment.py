@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -47,6 +47,16 @@ class LaneSegment:
             raise ValueError(
                 f"lane {self.id}: turn_direction {self.turn_direction!r} not in {TURN_DIRECTIONS}"
             )
+
+    @classmethod
+    def unchecked(cls, **fields: Any) -> LaneSegment:
+        """Construct without ``__post_init__`` checks: for loaders that validated every array in bulk.
+
+        Every field must be given, with the types of the dataclass.
+        """
+        obj = cls.__new__(cls)
+        obj.__dict__.update(fields)
+        return obj
 
     @property
     def adjacent_ids(self) -> list[int]:
