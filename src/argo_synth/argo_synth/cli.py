@@ -109,14 +109,20 @@ class _MapCache:
         return self._maps[key]
 
 
-def load_scenario(path: Path, map_path: Path | None, seed: int, maps: _MapCache) -> Scenario:
+def load_scenario(
+    path: Path, map_path: Path | None, seed: int, maps: _MapCache, own_map_first: bool = False
+) -> Scenario:
+    """Load one scenario. An AV2 log uses ``map_path`` when given, else its own ``map/``; with
+    ``own_map_first`` (batch runs, where --map is meant for the CSVs) its own ``map/`` wins."""
     if path.is_file() and path.suffix.lower() == ".csv":
         mp = map_path or _default_centerlines()
         if mp is None:
             raise SynthError(f"{path}: a forecasting CSV needs --map (a centerline npz or map directory)")
         return load_av1_csv_scenario(path, maps.get(mp), seed=seed)
     if is_av2_log(path):
-        return load_av2_scenario(path, argo_map=maps.get(map_path) if map_path is not None else None)
+        if map_path is None or (own_map_first and (path / "map").is_dir()):
+            return load_av2_scenario(path)
+        return load_av2_scenario(path, argo_map=maps.get(map_path))
     raise SynthError(f"{path}: not a forecasting .csv or an AV2 annotated log (annotations*.feather)")
 
 
@@ -190,7 +196,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             for item in tqdm(items, desc="scenarios", unit="scenario", disable=args.quiet):
                 out = args.out / (item.stem if item.is_file() else item.name)
                 try:
-                    summary = _run_one(load_scenario(item, args.map, args.seed, maps), out, args, cfg, None)
+                    summary = _run_one(
+                        load_scenario(item, args.map, args.seed, maps, own_map_first=True),
+                        out,
+                        args,
+                        cfg,
+                        None,
+                    )
                     tqdm.write(_report(summary, out))
                 except SynthError as exc:
                     failed += 1
