@@ -1,0 +1,135 @@
+"""Small vectorised geometry for the learned methods: frames and arc-length polylines.
+
+Two normalisations are used:
+
+* the paper's (Chang et al. 2019, Sec. 5.2): translate so the trajectory starts at the origin,
+  rotate so the last observed point lies on +x (``paper_frame``);
+* an agent-centric one for ``best``: the last observed point at the origin, the current
+  heading on +x (``agent_frame``).
+
+Polylines are handled in arc length: ``to_frenet`` gives (a, o) = (arc length of the nearest
+point, signed offset, left +) like the map server's curvilinear transform, extrapolating
+linearly beyond both ends so that positions before the start or past the end keep a smooth,
+invertible coordinate; ``from_frenet`` inverts it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from argo_common.core.typing import NDArrayFloat
+
+
+def rotation_matrices(angle_rad: NDArrayFloat) -> NDArrayFloat:
+    """(..., 2, 2) rotations by ``angle_rad`` (counter-clockwise)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def paper_frame(obs_xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """(origin (N, 2), angle (N,)) of the paper's normalisation for trajectories (N, T, 2).
+
+    ``normalised = R(-angle) @ (xy - origin)``: first point at the origin, last on +x.
+    """
+    origin = obs_xy[:, 0, :]
+    d = obs_xy[:, -1, :] - origin
+    return origin, np.arctan2(d[:, 1], d[:, 0])
+
+
+def heading_from_history(obs_xy: NDArrayFloat, min_disp_m: float = 0.5) -> NDArrayFloat:
+    """(N,) heading of the last observed motion of each (N, T, 2) history.
+
+    Uses the displacement from the most recent point at least ``min_disp_m`` behind the last
+    one (robust to jitter of near-stationary tracks); falls back to the whole history.
+    """
+    last = obs_xy[:, -1:, :]
+    dist = np.linalg.norm(obs_xy - last, axis=-1)  # (N, T)
+    far = dist >= min_disp_m
+    t = obs_xy.shape[1]
+    # index of the latest point that is far enough; -1 when none
+    idx = np.where(far.any(axis=1), t - 1 - np.argmax(far[:, ::-1], axis=1), 0)
+    ref = obs_xy[np.arange(obs_xy.shape[0]), idx]
+    d = obs_xy[:, -1, :] - ref
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
+def to_frame(xy: NDArrayFloat, origin: NDArrayFloat, angle: NDArrayFloat) -> NDArrayFloat:
+    """Points (N, ..., 2) into the frames (origin (N, 2), angle (N,)): R(-angle)(xy - origin)."""
+    r = rotation_matrices(-angle)  # (N, 2, 2)
+    shape = xy.shape
+    flat = xy.reshape(shape[0], -1, 2) - origin[:, None, :]
+    return np.einsum("nij,nkj->nki", r, flat).reshape(shape)
+
+
+def from_frame(xy: NDArrayFloat, origin: NDArrayFloat, angle: NDArrayFloat) -> NDArrayFloat:
+    """Inverse of :func:`to_frame`."""
+    r = rotation_matrices(angle)
+    shape = xy.shape
+    flat = xy.reshape(shape[0], -1, 2)
+    return (np.einsum("nij,nkj->nki", r, flat) + origin[:, None, :]).reshape(shape)
+
+
+def dedup_polyline(pts: NDArrayFloat, eps_m: float = 1e-3) -> NDArrayFloat:
+    """Drop consecutive duplicate vertices (zero-length segments) of a (M, 2) polyline."""
+    pts = np.asarray(pts, dtype=np.float64)[:, :2]
+    if pts.shape[0] < 2:
+        return pts
+    keep = np.ones(pts.shape[0], dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > eps_m
+    return pts[keep]
+
+
+def arc_lengths(pts: NDArrayFloat) -> NDArrayFloat:
+    """(M,) cumulative arc length of a (M, 2) polyline."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+
+def to_frenet(xy: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """(a, o) of points (N, 2) w.r.t. the polyline (M >= 2, 2): arc length and signed offset.
+
+    The nearest point over all segments, with the first and last segments extended to infinity
+    (so a < 0 before the start, a > length past the end). Offset is positive on the left.
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    p0, p1 = pts[:-1], pts[1:]
+    seg = p1 - p0  # (S, 2)
+    seg_len = np.linalg.norm(seg, axis=1)
+    seg_len = np.where(seg_len > 0, seg_len, 1e-9)
+    u = seg / seg_len[:, None]
+    rel = xy[:, None, :] - p0[None, :, :]  # (N, S, 2)
+    t = np.einsum("nsk,sk->ns", rel, u)
+    lo = np.zeros_like(seg_len)
+    hi = seg_len.copy()
+    lo[0] = -np.inf
+    hi[-1] = np.inf
+    tc = np.clip(t, lo[None, :], hi[None, :])
+    foot = p0[None, :, :] + tc[..., None] * u[None, :, :]
+    d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=-1)
+    j = np.argmin(d2, axis=1)
+    rows = np.arange(xy.shape[0])
+    cum = arc_lengths(pts)
+    a = cum[j] + tc[rows, j]
+    r = rel[rows, j]
+    cross = u[j, 0] * r[:, 1] - u[j, 1] * r[:, 0]
+    o = np.sign(cross) * np.sqrt(d2[rows, j])
+    return a, o
+
+
+def from_frenet(a: NDArrayFloat, o: NDArrayFloat, pts: NDArrayFloat) -> NDArrayFloat:
+    """Points (N, 2) at arc length ``a`` and left offset ``o`` of the polyline (extrapolated)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1)
+    o = np.asarray(o, dtype=np.float64).reshape(-1)
+    pos, tangent = point_and_tangent_at(a, pts)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    return pos + o[:, None] * normal
+
+
+def point_and_tangent_at(a: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """Positions (N, 2) and unit tangents (N, 2) at arc lengths ``a`` (linear beyond the ends)."""
+    cum = arc_lengths(pts)
+    seg = np.diff(pts, axis=0)
+    seg_len = np.maximum(np.diff(cum), 1e-9)
+    j = np.clip(np.searchsorted(cum, a, side="right") - 1, 0, seg.shape[0] - 1)
+    u = seg[j] / seg_len[j, None]
+    pos = pts[j] + (a - cum[j])[:, None] * u
+    return pos, u
