@@ -54,7 +54,7 @@ class DetectionConfig:
     min_length_m: float = 1.0
     max_length_m: float = 7.5
     max_width_m: float = 3.5
-    min_height_m: float = 0.7
+    min_height_m: float = 1.0
     max_height_m: float = 3.2
     #: A segment's own points must span at least this much in z (a single scan line does not).
     min_vertical_extent_m: float = 0.25
