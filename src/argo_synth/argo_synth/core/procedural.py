@@ -406,7 +406,8 @@ class _Traffic:
             xy = xy + a.lc_offset * (1.0 - (3 * u**2 - 2 * u**3))
         return xy
 
-    def step(self, t_s: float, dt: float, ego: _Agent | None) -> None:
+    def step(self, t_s: float, dt: float, ego: _Agent | None, walkers_xy: NDArrayFloat | None = None) -> None:
+        """Advance every vehicle by ``dt``; vehicles yield to ``walkers_xy`` (W,2) on their path."""
         live = [a for a in self.agents if a.alive]
         pos = np.array([self.position(a, t_s) for a in live]).reshape(-1, 2)
         for k, a in enumerate(live):
@@ -429,6 +430,15 @@ class _Traffic:
                     )
                     m = int(np.argmin(g))
                     gap, v_lead = float(g[m]), live[cand[m]].speed_mps
+            if ahead.any() and walkers_xy is not None and walkers_xy.size:
+                pa, sa = p[ahead], s[ahead]
+                d = np.linalg.norm(walkers_xy[:, None, :] - pa[None, :, :], axis=-1)
+                j = np.argmin(d, axis=1)
+                on_path = d[np.arange(walkers_xy.shape[0]), j] < 2.2
+                g = sa[j[on_path]] - a.s_m - 0.5 * a.size_m[0] - 1.5
+                g = g[g > -0.5]  # a walker already beside the bonnet no longer blocks
+                if g.size and float(g.min()) < gap:
+                    gap, v_lead = max(float(g.min()), 0.1), 0.0
             # Red light: a virtual stopped leader at the stop line of the approach lane ahead.
             acc_s = 0.0
             for lid in a.route:
@@ -543,6 +553,7 @@ def procedural_scenario(
         for a in traffic.agents:
             if a.alive:
                 a.history[k] = traffic.position(a, t_s)
+        walkers_xy = np.zeros((0, 2))
         for w in walkers:
             s = _polyline_length(w.path)
             ss = w.s_m % (2 * s[-1])
