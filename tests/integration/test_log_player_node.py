@@ -275,3 +275,41 @@ def test_forecasting_csv_mode(argoverse_data: Path, ros_node, spin) -> None:
         np.testing.assert_allclose([tf.x, tf.y], av_xy[k], atol=1e-9)
     finally:
         player.destroy_node()
+
+
+def test_corrupt_frames_are_skipped_and_the_replay_goes_on(
+    fixture_log: Path, tmp_path: Path, ros_node, spin
+) -> None:
+    import shutil
+
+    log_dir = shutil.copytree(fixture_log, tmp_path / "log")
+    bad_ply = sorted((log_dir / "lidar").iterdir())[2]
+    bad_ply.write_bytes(bad_ply.read_bytes()[:300])
+    bad_jpg = sorted((log_dir / "ring_front_center").iterdir())[0]
+    bad_jpg.write_bytes(b"not a jpeg")
+    player = _player(
+        log_dir, rate=0.0, start_paused=True, sensors=["lidar", "ring_front_center"], publish_clock=False
+    )
+    try:
+        clouds: list[PointCloud2] = []
+        images: list[CompressedImage] = []
+        deep = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        ros_node.create_subscription(PointCloud2, "/argo/lidar/points", clouds.append, deep)
+        ros_node.create_subscription(
+            CompressedImage, "/argo/camera/ring_front_center/image_raw/compressed", images.append, deep
+        )
+        nodes = [player, ros_node]
+        _wait_matched(
+            player, spin, nodes, ["/argo/lidar/points", "/argo/camera/ring_front_center/image_raw/compressed"]
+        )
+        player.replayer.resume()
+        assert spin(
+            nodes,
+            lambda: player.replayer.finished.is_set() and len(clouds) == 4 and len(images) == 14,
+            timeout_s=20,
+        )
+        assert player.replayer.stats.skipped == 2
+        stamps = [_stamp(c) for c in clouds]
+        assert int(bad_ply.stem.removeprefix("PC_")) not in stamps
+    finally:
+        player.destroy_node()
