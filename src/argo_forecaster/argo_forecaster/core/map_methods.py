@@ -20,7 +20,8 @@ candidate (``from_curvilinear``).
 
 When the map offers fewer candidates than wanted the remaining slots take the next neighbours
 along the available ones (round robin, best-ranked centerline first), so K forecasts are always
-returned; with no candidate at all (off the map) the map-free ``nn`` answers. Probabilities
+returned; with no candidate at all (off the lane graph) ``nn_map_prune`` answers (``nn`` when the map has
+no driveable area). Probabilities
 are proportional to ``1 / (1 + rank) · 1 / (distance + 0.1 m)``.
 """
 
@@ -40,14 +41,19 @@ from scipy.spatial import cKDTree
 
 from argo_common.core.typing import NDArrayFloat
 from argo_forecaster.core.features import resample_uniform
-from argo_forecaster.core.nn import DIST_EPS_M, NearestNeighbourForecaster, TrajectoryIndex
+from argo_forecaster.core.nn import (
+    DIST_EPS_M,
+    NearestNeighbourForecaster,
+    PrunedNearestNeighbourForecaster,
+    TrajectoryIndex,
+)
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
 from argo_map_server.core.curvilinear import CurvilinearFrame
 from argo_map_server.core.errors import MapError
 
 #: candidates asked of the map for the oracle of a training trajectory
 ORACLE_CANDIDATES = 6
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3
 
 
 def candidate_centerlines(map_api: Any, traj_xy: NDArrayFloat, city_name: str, n: int) -> list[NDArrayFloat]:
@@ -182,7 +188,7 @@ class CurvilinearIndex:
 #: than this per step, jumps forward more than MAX_STEP_M (60 m/s), or it strays MAX_OFFSET_M off
 MAX_BACKWARD_STEP_M = 1.0
 MAX_STEP_M = 6.0
-MAX_ORACLE_OFFSET_M = 5.0
+MAX_ORACLE_OFFSET_M = 2.5
 
 _POOL_MAP: dict[str, Any] = {}
 
@@ -288,6 +294,13 @@ def _cache_path(seqs: SeqT[Sequence], map_api: Any, cache_dir: str | Path | bool
     return root / f"curvilinear_{h.hexdigest()[:20]}.npz"
 
 
+def _driveable(map_api: Any) -> Any:
+    def in_driveable(points: NDArrayFloat, city_name: str) -> np.ndarray:
+        return map_api.get_raster_layer_points_boolean(points, "driveable_area", city_name=city_name or None)
+
+    return in_driveable
+
+
 class MapPriorNearestNeighbourForecaster:
     """``nn_map_prior_1g`` / ``nn_map_prior_mg`` (see the module docstring)."""
 
@@ -303,7 +316,11 @@ class MapPriorNearestNeighbourForecaster:
             raise ValueError(f"guesses must be 'one' or 'multi', got {guesses!r}")
         self.index = index
         self.map_api = map_api
-        self.fallback = NearestNeighbourForecaster(fallback_index)
+        self.fallback: NearestNeighbourForecaster = (
+            PrunedNearestNeighbourForecaster(fallback_index, _driveable(map_api))
+            if hasattr(map_api, "get_raster_layer_points_boolean")
+            else NearestNeighbourForecaster(fallback_index)
+        )
         self.guesses = guesses
         self.max_candidates = max_candidates
         self._last: tuple[tuple[str, bytes], list[CandidateFrame]] | None = None
