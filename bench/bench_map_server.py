@@ -52,15 +52,22 @@ except Exception as exc:
     AV2_IMPORT_ERROR = repr(exc)
 
 
-def timeit(fn: Callable[[], Any], repeat: int, warmup: int = 1) -> float:
-    """Median seconds per call."""
+CPU_TIMES: dict[str, float] = {}
+
+
+def timeit(fn: Callable[[], Any], repeat: int, warmup: int = 1, key: str = "") -> float:
+    """Median wall seconds per call (the median CPU seconds of this process go to CPU_TIMES[key])."""
     for _ in range(warmup):
         fn()
-    times = []
+    times, cpu = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if key:
+        CPU_TIMES[key] = statistics.median(cpu)
     return statistics.median(times)
 
 
@@ -111,7 +118,7 @@ def bench_av2_log(data: Path, repeat: int) -> None:
             city.get_lane_segments_containing_xy(float(c[0]), float(c[1]))
 
     n = len(centres)
-    t_nearby = timeit(ours_nearby, max(1, repeat // 2)) / n
+    t_nearby = timeit(ours_nearby, max(1, repeat // 2), key="nearby") / n
     t_contain = timeit(ours_contain, max(1, repeat // 2)) / n
     t_batch = timeit(lambda: city.get_lane_ids_containing_points(centres), repeat) / n
     t_av2_nearby = None
@@ -123,7 +130,7 @@ def bench_av2_log(data: Path, repeat: int) -> None:
             for c in sub:
                 av2m.get_nearby_lane_segments(c, radius)
 
-        t_av2_nearby = timeit(av2_nearby, 3) / len(sub)
+        t_av2_nearby = timeit(av2_nearby, 3, key="nearby_av2") / len(sub)
         same = 0
         for c in sub:
             a = {ls.id for ls in av2m.get_nearby_lane_segments(c, radius)}
@@ -132,6 +139,8 @@ def bench_av2_log(data: Path, repeat: int) -> None:
         agree = f"(av2's lanes all found in {same}/{len(sub)} queries; ours: polygon meets box)"
     print(f"  per query, {n} on-lane centres, radius {radius} m:")
     row("nearby lanes (get_lane_ids_in_xy_bbox)", t_nearby, t_av2_nearby, agree)
+    if "nearby_av2" in CPU_TIMES:
+        row("  same, CPU time of the process", CPU_TIMES["nearby"] / n, CPU_TIMES["nearby_av2"] / len(sub))
     row("lane containment (get_lane_segments_containing_xy)", t_contain, t_av2_nearby, "vs av2 nearby")
     row("lane containment, batched per point", t_batch, t_av2_nearby, "vs av2 nearby")
 
@@ -142,7 +151,7 @@ def bench_av2_log(data: Path, repeat: int) -> None:
         da = city.get_raster_layer_points_boolean(pts, "driveable_area")
         return da & ~city.get_ground_points_boolean(pts)
 
-    t_f = timeit(ours_filter, repeat, warmup=3)
+    t_f = timeit(ours_filter, repeat, warmup=3, key="filter")
     kept = int(ours_filter().sum())
     t_f_av2 = None
     extra = f"kept {kept} of {len(pts)}"
@@ -152,7 +161,7 @@ def bench_av2_log(data: Path, repeat: int) -> None:
             da = av2m.get_raster_layer_points_boolean(pts, RasterLayerType.DRIVABLE_AREA)
             return da & ~av2m.get_ground_points_boolean(pts)
 
-        t_f_av2 = timeit(av2_filter, repeat, warmup=3)
+        t_f_av2 = timeit(av2_filter, repeat, warmup=3, key="filter_av2")
         keep_av2 = av2_filter()
         keep_ours = ours_filter()
         extra += (
@@ -160,6 +169,8 @@ def bench_av2_log(data: Path, repeat: int) -> None:
             f"masks differ on {int((keep_av2 != keep_ours).sum())} points"
         )
     row("driveable-area + ground mask, 1 sweep", t_f, t_f_av2, extra)
+    if "filter_av2" in CPU_TIMES:
+        row("  same, CPU time of the process", CPU_TIMES["filter"], CPU_TIMES["filter_av2"])
     t_da = timeit(lambda: city.get_raster_layer_points_boolean(pts, "driveable_area"), repeat, warmup=3)
     t_g = timeit(lambda: city.get_ground_points_boolean(pts), repeat, warmup=3)
     row("  of which driveable-area mask", t_da)
@@ -171,12 +182,14 @@ def bench_centerlines(data: Path, repeat: int, n_seq: int) -> None:
     print("\nAV1 full-city centerline maps (Argoverse 1.1, Argo AI)")
     for city_name in ("MIA", "PIT"):
         path = cdir / f"{city_name}_lane_centerlines.npz"
-        loads = []
+        loads, cpu = [], []
         m = None
         for _ in range(max(3, repeat // 4)):
             t0 = time.perf_counter()
+            c0 = time.process_time()
             m = ArgoverseMap.load(path)
             loads.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         assert m is not None
         c = m.city()
         t0 = time.perf_counter()
@@ -189,7 +202,7 @@ def bench_centerlines(data: Path, repeat: int, n_seq: int) -> None:
         row(
             f"{city_name} load {len(c.lane_segments)} lanes + topology + index",
             statistics.median(loads),
-            extra=f"min {min(loads) * 1e3:.0f} ms; {100 * n_succ / len(c.lane_segments):.1f} % with a successor; "
+            extra=f"min {min(loads) * 1e3:.0f} ms, CPU {statistics.median(cpu) * 1e3:.0f} ms; {100 * n_succ / len(c.lane_segments):.1f} % with a successor; "
             f"first driveable raster {t_da * 1e3:.0f} ms, ROI {t_roi * 1e3:.0f} ms (lazy)",
         )
 
@@ -212,10 +225,14 @@ def bench_centerlines(data: Path, repeat: int, n_seq: int) -> None:
     cands = cand_only()
     n_c = np.mean([len(c) for c in cands])
     t_c = timeit(cand_only, max(1, repeat // 4)) / len(seqs)
-    t_cc = timeit(cand_and_curvi, max(1, repeat // 4)) / len(seqs)
+    t_cc = timeit(cand_and_curvi, max(1, repeat // 4), key="cc") / len(seqs)
     print(f"  candidate centerlines, {len(seqs)} dev sequences (20 observed points, ≤ 6 candidates):")
     row("per sequence, search only", t_c, extra=f"mean {n_c:.2f} candidates")
-    row("per sequence, search + curvilinear of each", t_cc)
+    row(
+        "per sequence, search + curvilinear of each",
+        t_cc,
+        extra=f"CPU {CPU_TIMES['cc'] / len(seqs) * 1e3:.3f} ms",
+    )
 
 
 def main() -> None:

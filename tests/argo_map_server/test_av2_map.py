@@ -31,6 +31,9 @@ def test_lane_counts_and_graph_equal_json(av2_maps, av2_log_dirs, log, city, n_l
     assert len(lanes) == len(data["lane_segments"])
     if n_lanes is not None:
         assert len(lanes) == n_lanes
+    city = m.city()
+    assert len(city.pedestrian_crossings) == len(data["pedestrian_crossings"])
+    assert len(city.drivable_area_polygons) == len(data["drivable_areas"])
     for ls in data["lane_segments"].values():
         lid = ls["id"]
         assert m.get_lane_segment_successor_ids(lid) == ls["successors"]

@@ -85,6 +85,11 @@ def test_every_service_answers(server, ros_node, spin) -> None:
     r = _call(spin, server, ros_node, FilterPoints, "filter_points", req)
     assert r.success and list(r.keep) == [False, True] and all(r.valid)
     req = FilterPoints.Request(
+        mode=FilterPoints.Request.MODE_GROUND, x=[-1e6], y=[-1e6], z=[0.0], ground_threshold_m=0.5
+    )
+    r = _call(spin, server, ros_node, FilterPoints, "filter_points", req)
+    assert r.success and list(r.keep) == [True] and list(r.valid) == [False]  # off-map: unknown ground
+    req = FilterPoints.Request(
         mode=FilterPoints.Request.MODE_ROI, x=[float(mid[0]), -1e6], y=[float(mid[1]), -1e6]
     )
     r = _call(spin, server, ros_node, FilterPoints, "filter_points", req)

@@ -253,8 +253,8 @@ class MapServerNode(Node):
             pts = np.column_stack([xy, z])
             h = city.get_ground_height_at_xy(pts) if len(pts) else np.zeros(0)
             valid = finite & np.isfinite(z) & np.isfinite(h)
+            # unknown ground height: not ground, so kept (as remove_ground_surface does), but flagged
             keep = ~city.get_ground_points_boolean(pts, thr) if len(pts) else np.zeros(0, dtype=bool)
-            keep &= valid  # unknown ground: not kept, flagged invalid
         elif req.mode in (FilterPoints.Request.MODE_NON_DRIVEABLE, FilterPoints.Request.MODE_ROI):
             layer = "driveable_area" if req.mode == FilterPoints.Request.MODE_NON_DRIVEABLE else "roi"
             keep = city.get_raster_layer_points_boolean(xy, layer) if len(xy) else np.zeros(0, dtype=bool)
