@@ -561,9 +561,10 @@ def procedural_scenario(
             ped_hist[w.track_id][k] = np.array(
                 [np.interp(ss, s, w.path[:, 0]), np.interp(ss, s, w.path[:, 1])]
             )
+            walkers_xy = np.vstack([walkers_xy, ped_hist[w.track_id][k]])
             w.s_m += w.speed_mps * dt
         for j in range(sub):
-            traffic.step(t_s + j * dt / sub, dt / sub, ego)
+            traffic.step(t_s + j * dt / sub, dt / sub, ego, walkers_xy)
     # Yaw from the smoothed motion of every track; the ego's pose comes from its own track.
     times = dt * np.arange(num_sweeps)
 
