@@ -245,3 +245,49 @@ def test_av2_inputs_that_cannot_be_used_are_named(tmp_path: Path) -> None:
     (log / "city_SE3_egovehicle.feather").write_bytes(b"nor this")
     with pytest.raises(ScenarioError, match=r"annotations\.feather: cannot read"):
         load_av2_scenario(log)
+
+
+def test_vehicles_stop_for_a_walker_and_at_a_red_light() -> None:
+    from argo_synth.core.procedural import _Traffic
+
+    town = build_town(0)
+    start = min(
+        (
+            ln
+            for ln in town.lanes.values()
+            if not ln.predecessors
+            and ln.centerline[0, 0] < -200
+            and ln.centerline[1, 0] > ln.centerline[0, 0]
+        ),
+        key=lambda ln: ln.centerline[0, 1],
+    )  # main street, eastbound, outer lane
+    traffic = _Traffic(town, np.random.default_rng(0))
+    car = traffic.spawn([start.id], 0.0, 10.0)
+    car.lc_start_s = 1e9  # no lane change in this test
+    walker = traffic.position(car, 0.0) + np.array([60.0, 0.0])
+    for k in range(200):  # 10 s
+        traffic.step(0.05 * k, 0.05, None, walker[None, :])
+    xy = traffic.position(car, 10.0)
+    assert car.speed_mps < 0.2
+    assert (
+        0.5 < walker[0] - xy[0] - 0.5 * car.size_m[0] < 5.0
+    )  # stopped in front of the walker (IDM s0 + 1.5 m)
+
+    # Red for the main street at t = 0 (signal offset chosen so): the car stops at the stop line.
+    town.signal_offset_s = 2 * (11.0 + 3.0) - 0.0 - 14.0  # phase 14 s: side street green
+    assert not town.signal_green("A", 0.0) and town.signal_green("B", 0.0)
+    traffic = _Traffic(town, np.random.default_rng(0))
+    stop_lane = next(
+        ln
+        for ln in town.lanes.values()
+        if ln.approach == "A"
+        and ln.centerline[-1, 0] < 0
+        and abs(ln.centerline[-1, 1] + 1.5 * LANE_WIDTH_M) < 0.1
+    )
+    car = traffic.spawn([stop_lane.id], 0.0, 8.0)
+    car.lc_start_s = 1e9
+    for k in range(200):  # 10 s, still red
+        traffic.step(0.05 * k, 0.05, None)
+    xy = traffic.position(car, 10.0)
+    assert car.speed_mps < 0.3
+    assert -14.0 < xy[0] + 0.5 * car.size_m[0] < -12.0  # nose about 1 m before the stop line (x = -12)

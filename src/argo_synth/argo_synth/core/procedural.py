@@ -447,7 +447,7 @@ class _Traffic:
                 if acc_s - a.s_m > 80.0:
                     break
                 if ln.approach and not self.town.signal_green(ln.approach, t_s):
-                    d_stop = acc_s - a.s_m - 0.5 * a.size_m[0] - 1.0
+                    d_stop = acc_s - a.s_m - 0.5 * a.size_m[0] + self.S0 - 1.0  # nose 1 m before the line
                     if d_stop > 0.5 * a.speed_mps**2 / 6.0 and d_stop < gap:  # can still stop comfortably
                         gap, v_lead = max(d_stop, 0.1), 0.0
                     break
