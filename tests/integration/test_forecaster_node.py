@@ -246,3 +246,58 @@ def test_config_yaml_mirrors_the_declared_parameters(rclpy_session) -> None:
             assert node.describe_parameters([name])[0].description
     finally:
         node.destroy_node()
+
+
+def test_with_the_real_map_server(argoverse_data: Path, train_dir: Path, ros_node) -> None:
+    """No local map: nn_map_prune through map_server_node's services (candidate centerlines and
+    the driveable-area filter), the AGENT of a real CSV replayed."""
+    ms = pytest.importorskip("argo_map_server.node")
+    path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
+    table = read_forecasting_csv(path)
+    agent = table.track_id_of("AGENT")
+    agent_ts, agent_xy = table.track(agent)
+    server = ms.MapServerNode(
+        parameter_overrides=[
+            Parameter("map_path", value=str(argoverse_data / "av1" / "maps" / "centerlines"))
+        ]
+    )
+    node = make_node(method="nn_map_prior_mg", city_name=table.city_name, train_data=str(train_dir),
+                     service_timeout_s=3.0)  # fmt: skip
+    listener = Listener(ros_node)
+    spinner = Spinner([node, server, ros_node])
+    try:
+        assert wait_for(
+            lambda: node.service_map.cand.service_is_ready() and node.service_map.filt.service_is_ready()
+        )
+        frames = [f for f in csv_frames(path) if f[0] <= round(agent_ts[19] * 1e9)]
+        replay(listener, frames)
+
+        def agent_forecast():
+            for m in reversed(listener.forecasts):
+                for f in m.forecasts:
+                    if (
+                        f.track_id == agent
+                        and m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 >= agent_ts[19] - 1e-6
+                    ):
+                        return f
+            return None
+
+        assert wait_for(lambda: agent_forecast() is not None, 30.0)
+        fc = agent_forecast()
+        trajs = np.array([[[p.position.x, p.position.y] for p in t.path] for t in fc.trajectories])
+        assert trajs.shape == (6, 30, 2)
+        assert np.linalg.norm(trajs[0, 0] - agent_xy[19]) < 5.0  # along a lane from the agent
+        # the same method on the same data with a local map forecasts (nearly) the same
+        from argo_forecaster.core.data import load_sequence
+        from argo_forecaster.core.registry import get_forecaster
+        from argo_forecaster.evaluate import load_map
+
+        local = get_forecaster("nn_map_prior_mg", map=load_map(argoverse_data / "av1" / "maps" / "centerlines"),
+                               train_data=train_dir)  # fmt: skip
+        seq = load_sequence(path)
+        offline = fde(local.predict(seq.scene, 6).trajectories, seq.gt_future_xy).min()
+        assert fde(trajs, agent_xy[20:]).min() == pytest.approx(offline, abs=1.0)
+    finally:
+        spinner.close()
+        server.destroy_node()
+        node.destroy_node()

@@ -87,7 +87,7 @@ class ServiceMap:
         self.default_city = city_name
         self._cache: dict[tuple[float, float], list[np.ndarray]] = {}
 
-    def _call(self, client: Any, request: Any) -> Any:
+    def _call(self, client: Any, request: Any, timeout_s: float | None = None) -> Any:
         if not client.service_is_ready():
             self.node.get_logger().warn(
                 f"map service {client.srv_name} not available", throttle_duration_sec=5.0
@@ -96,7 +96,7 @@ class ServiceMap:
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self.timeout_s):
+        if not done.wait(self.timeout_s if timeout_s is None else timeout_s):
             client.remove_pending_request(future)
             self.node.get_logger().warn(f"map service {client.srv_name} timed out", throttle_duration_sec=5.0)
             return None
@@ -125,7 +125,8 @@ class ServiceMap:
         req.x, req.y = allp[:, 0].tolist(), allp[:, 1].tolist()
         req.traj_offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.uint32).tolist()
         req.max_candidates = int(max_candidates)
-        resp = self._call(self.cand, req)
+        # a batch gets the single-call timeout per 8 trajectories (the server searches each)
+        resp = self._call(self.cand, req, self.timeout_s * max(1.0, len(trajs) / 8.0))
         if resp is None or len(resp.offsets) != len(trajs) + 1:
             return
         for j, traj in enumerate(trajs):
