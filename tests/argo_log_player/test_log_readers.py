@@ -314,3 +314,41 @@ def test_bad_av2_sweep(synthetic_av2: Path, tmp_path: Path) -> None:
     path.write_bytes(b"ARROW1" + b"\x00" * 50)
     with pytest.raises(FrameReadError, match=str(path)):
         log.read_lidar(ts)
+
+
+# --- ground-truth velocities -------------------------------------------------------------------
+@pytest.mark.parametrize("which", ["synthetic_av1", "synthetic_av2"])
+def test_label_velocities_from_neighbouring_sweeps(which: str, request: pytest.FixtureRequest) -> None:
+    log = open_log(request.getfixturevalue(which))
+    ts = log.label_timestamps_ns
+    # the generator: tracks move at (5, 0) and (0, 1.2) m/s relative to an ego at (8, 0.4 t) m/s
+    t1 = int(ts[1])  # a middle sweep: central difference
+    city = objects_to_city(log.labels(t1), log.city_SE3_egovehicle(t1))
+    t_s = (t1 - 315_970_000_000_000_000) * 1e-9
+    np.testing.assert_allclose(city[0].velocity_mps, [13.0, 0.4 * t_s, 0.0], atol=1e-6)
+    np.testing.assert_allclose(city[1].velocity_mps, [8.0, 1.2 + 0.4 * t_s, 0.0], atol=1e-6)
+    # last sweep: one-sided difference, still forward
+    last = int(ts[-1])
+    end = objects_to_city(log.labels(last), log.city_SE3_egovehicle(last))
+    assert end[0].velocity_mps[0] == pytest.approx(13.0, abs=1e-6)
+
+
+def test_real_av2_label_velocities(av2_log: Path) -> None:
+    log = open_log(av2_log)
+    ts = 315966265259836000
+    i = int(np.searchsorted(log.label_timestamps_ns, ts))
+    objs = objects_to_city(log.labels(ts), log.city_SE3_egovehicle(ts))
+    speeds = np.array([np.linalg.norm(o.velocity_mps[:2]) for o in objs])
+    assert speeds.max() < 30.0
+    bollards = [s for o, s in zip(objs, speeds) if o.label_class == "ON_ROAD_OBSTACLE"]
+    assert bollards and np.median(bollards) < 0.3  # static objects: label noise only
+    # the fastest object: its velocity is the city-frame central difference of its annotated centres
+    fast = objs[int(np.argmax(speeds))]
+    t_prev, t_next = int(log.label_timestamps_ns[i - 1]), int(log.label_timestamps_ns[i + 1])
+    c = {}
+    for t in (t_prev, t_next):
+        o = next(o for o in log.labels(t) if o.track_id == fast.track_id)
+        c[t] = log.city_SE3_egovehicle(t).transform_points(o.center_m[None])[0]
+    np.testing.assert_allclose(
+        fast.velocity_mps, (c[t_next] - c[t_prev]) / ((t_next - t_prev) * 1e-9), atol=1e-9
+    )

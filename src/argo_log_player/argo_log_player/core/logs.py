@@ -11,6 +11,7 @@ collected in ``LogReader.warnings``; a log that cannot be replayed at all raises
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -107,6 +108,7 @@ def _objects_from_arrays(
     quat_xyzw: NDArrayFloat,
     size_m: NDArrayFloat,
     num_points: NDArrayInt | None,
+    velocity_mps: NDArrayFloat | None = None,
 ) -> list[ObjectState]:
     yaws = yaw_from_rotation(Rotation.from_quat(quat_xyzw).as_matrix()) if len(track_ids) else np.zeros(0)
     yaws = np.atleast_1d(np.asarray(yaws, dtype=np.float64))
@@ -117,6 +119,7 @@ def _objects_from_arrays(
             center_m=center_m[i],
             yaw_rad=float(yaws[i]),
             size_m=size_m[i],
+            velocity_mps=velocity_mps[i] if velocity_mps is not None else np.zeros(3),
             num_points=int(num_points[i]) if num_points is not None else 0,
             orientation_source=ORIENTATION_LABEL,
         )
@@ -202,6 +205,49 @@ class LogReader(ABC):
                 if best is None or abs(int(ts[j]) - timestamp_ns) < abs(int(ts[best]) - timestamp_ns):
                     best = j
         return best
+
+    #: Neighbouring label sets further apart than this are not used for velocities (a gap).
+    MAX_VELOCITY_GAP_NS = 500_000_000
+
+    def _label_centers(self, index: int) -> tuple[list[str], NDArrayFloat] | None:
+        """(track ids, egovehicle-frame centres) of label set ``index``; None when unreadable."""
+        return None
+
+    def _label_velocities(self, index: int, track_ids: list[str], center_m: NDArrayFloat) -> NDArrayFloat:
+        """(N, 3) velocities in the egovehicle frame of label set ``index``, by central differences in
+        the city frame over the neighbouring label sets (one-sided at the ends; 0 for a track seen once)."""
+        n = len(track_ids)
+        vel = np.zeros((n, 3))
+        if self.poses is None or n == 0:
+            return vel
+        ts = self.label_timestamps_ns
+        t_i = int(ts[index])
+        here = self.city_SE3_egovehicle(t_i)
+        city_i = here.transform_points(center_m)
+        sides: list[tuple[float, dict[str, NDArrayFloat]]] = []
+        for j in (index - 1, index + 1):
+            if not (0 <= j < ts.shape[0]) or abs(int(ts[j]) - t_i) > self.MAX_VELOCITY_GAP_NS:
+                sides.append((0.0, {}))
+                continue
+            got = self._label_centers(j)
+            if got is None:
+                sides.append((0.0, {}))
+                continue
+            ids_j, centers_j = got
+            city_j = (
+                self.city_SE3_egovehicle(int(ts[j])).transform_points(centers_j) if len(ids_j) else centers_j
+            )
+            sides.append(((int(ts[j]) - t_i) * 1e-9, dict(zip(ids_j, city_j))))
+        (dt_prev, prev), (dt_next, nxt) = sides
+        for k, tid in enumerate(track_ids):
+            a, b = prev.get(tid), nxt.get(tid)
+            if a is not None and b is not None:
+                vel[k] = (b - a) / (dt_next - dt_prev)
+            elif b is not None:
+                vel[k] = (b - city_i[k]) / dt_next
+            elif a is not None:
+                vel[k] = (a - city_i[k]) / dt_prev  # dt_prev < 0
+        return vel @ here.rotation  # city -> egovehicle: R^T v for each row
 
     # -- summary ---------------------------------------------------------------------------
     def time_span_ns(self) -> tuple[int, int]:
@@ -320,7 +366,22 @@ class Av1TrackingLog(LogReader):
         i = self._label_index(int(timestamp_ns))
         if i is None:
             return []
-        path = self._label_paths[i]
+        ids, classes, center, quat, size, pts = self._read_label_file(i)
+        vel = self._label_velocities(i, ids, center)
+        return _objects_from_arrays(ids, classes, center, quat, size, pts, vel)
+
+    def _label_centers(self, index: int) -> tuple[list[str], NDArrayFloat] | None:
+        try:
+            parsed = self._read_label_file(index)
+        except FrameReadError:
+            return None
+        return parsed[0], parsed[2]
+
+    @functools.lru_cache(maxsize=4)  # noqa: B019 (one reader per log; sequential replay reads each file once)
+    def _read_label_file(
+        self, index: int
+    ) -> tuple[list[str], list[str], NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayInt]:
+        path = self._label_paths[index]
         try:
             blob = json.loads(path.read_text())
             if not isinstance(blob, list):
@@ -340,7 +401,7 @@ class Av1TrackingLog(LogReader):
                 raise ValueError("non-finite centre or zero quaternion")
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise FrameReadError(f"{path}: bad label file ({exc})") from exc
-        return _objects_from_arrays(ids, classes, center, quat, size, pts)
+        return ids, classes, center, quat, size, pts
 
 
 # ------------------------------------------------------------------------------------------
@@ -484,14 +545,20 @@ class Av2SensorLog(LogReader):
             return []
         a, b = int(self._ann_starts[i]), int(self._ann_starts[i + 1])
         ann = self._ann
+        ids = [str(x) for x in ann["track_uuid"][a:b]]
         return _objects_from_arrays(
-            [str(x) for x in ann["track_uuid"][a:b]],
+            ids,
             [str(x) for x in ann["category"][a:b]],
             ann["center_m"][a:b],
             ann["quat_xyzw"][a:b],
             ann["size_m"][a:b],
             ann["num_points"][a:b] if "num_points" in ann else None,
+            self._label_velocities(i, ids, ann["center_m"][a:b]),
         )
+
+    def _label_centers(self, index: int) -> tuple[list[str], NDArrayFloat] | None:
+        a, b = int(self._ann_starts[index]), int(self._ann_starts[index + 1])
+        return [str(x) for x in self._ann["track_uuid"][a:b]], self._ann["center_m"][a:b]
 
 
 # ------------------------------------------------------------------------------------------

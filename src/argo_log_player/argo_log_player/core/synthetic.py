@@ -117,7 +117,8 @@ def _calibration_json(path: Path) -> None:
 def _labels(
     t_s: float, ego_q_wxyz: np.ndarray, ego_t: np.ndarray, tracks: tuple[SyntheticTrack, ...]
 ) -> list[dict]:
-    """Track states in the egovehicle frame (tracks move in the city frame)."""
+    """Track states in the egovehicle frame. A track's city position is the ego's position plus
+    ``start_xy + velocity_xy * t``: its city velocity is the ego's velocity plus ``velocity_xy``."""
     r = Rotation.from_quat([ego_q_wxyz[1], ego_q_wxyz[2], ego_q_wxyz[3], ego_q_wxyz[0]])
     out = []
     for k, tr in enumerate(tracks):
