@@ -13,6 +13,7 @@ import os
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
@@ -232,7 +233,8 @@ class ReplayStats:
     published: int = 0
     skipped: int = 0
     loops: int = 0
-    send_error_ns: list[int] = field(default_factory=list)
+    #: the most recent send errors (bounded: a looping replay runs for hours)
+    send_error_ns: deque[int] = field(default_factory=lambda: deque(maxlen=500_000))
     by_kind: dict[str, int] = field(default_factory=dict)
     wall_s: float = 0.0
     dataset_s: float = 0.0
