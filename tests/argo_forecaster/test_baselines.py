@@ -79,3 +79,13 @@ def test_registry_errors(tmp_path) -> None:
         get_forecaster("nn_map_prune")
     with pytest.raises(ModelNotFoundError, match=r"model lstm .*" + str(tmp_path).replace("/", ".")):
         get_forecaster("lstm", models_dir=tmp_path)
+
+
+def test_corrupt_learned_checkpoint_is_a_load_error(tmp_path) -> None:
+    pytest.importorskip("torch")
+    from argo_forecaster.errors import ModelLoadError
+
+    (tmp_path / "lstm.pt").write_bytes(b"not a checkpoint")
+    (tmp_path / "lstm.json").write_text('{"method": "lstm", "format_version": 1}')
+    with pytest.raises(ModelLoadError, match=r"model lstm in .* cannot be loaded"):
+        get_forecaster("lstm", models_dir=tmp_path)

@@ -22,5 +22,9 @@ class ModelNotFoundError(ForecasterError, FileNotFoundError):
     """A learned method's weights are absent: ``make models`` trains them."""
 
 
+class ModelLoadError(ForecasterError, ValueError):
+    """A learned method's checkpoint exists but cannot be loaded (format, shapes, config)."""
+
+
 class MapRequiredError(ForecasterError, ValueError):
     """A map-based method was asked for without a map."""

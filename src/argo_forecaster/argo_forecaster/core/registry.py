@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from argo_forecaster.core.types import Forecaster, Sequence
-from argo_forecaster.errors import MapRequiredError, ModelNotFoundError, UnknownMethodError
+from argo_forecaster.errors import MapRequiredError, ModelLoadError, ModelNotFoundError, UnknownMethodError
 
 #: Table 4's rows, in the paper's order, then ours.
 METHODS: tuple[str, ...] = (
@@ -156,6 +156,8 @@ def _load_learned(name: str, models_dir: Path, map_api: Any) -> Forecaster:
         raise ModelNotFoundError(
             f"model {name} not found in {models_dir}: run `make models` ({exc})"
         ) from exc
+    except (RuntimeError, ValueError, KeyError) as exc:  # a checkpoint that does not load
+        raise ModelLoadError(f"model {name} in {models_dir} cannot be loaded: {exc}") from exc
 
 
 __all__ = [
