@@ -291,3 +291,20 @@ def test_vehicles_stop_for_a_walker_and_at_a_red_light() -> None:
     xy = traffic.position(car, 10.0)
     assert car.speed_mps < 0.3
     assert -14.0 < xy[0] + 0.5 * car.size_m[0] < -12.0  # nose about 1 m before the stop line (x = -12)
+
+
+def test_write_procedural_log_is_the_embedded_default(tmp_path: Path) -> None:
+    from argo_synth.core import SensorConfig, SynthConfig, write_procedural_log
+
+    summary = write_procedural_log(
+        tmp_path / "town",
+        seed=2,
+        num_sweeps=2,
+        num_vehicles=6,
+        num_pedestrians=1,
+        config=SynthConfig(sensor=SensorConfig(azimuth_steps=600)),
+    )
+    assert summary.kind == "procedural" and len(summary.timestamps_ns) == 2
+    assert json.loads((tmp_path / "town" / "city_info.json").read_text())["procedural"] is True
+    m = ArgoverseMap.load(tmp_path / "town" / "map")
+    assert m.city_names == ["SYN"] and len(m.lane_segments()) == len(build_town(2).lanes)

@@ -311,9 +311,16 @@ def write_av2_map(town: Town, map_dir: str | Path, log_id: str) -> Path:
     gx, gy = np.meshgrid(lo[0] + GROUND_RES_M * np.arange(n_x), lo[1] + GROUND_RES_M * np.arange(n_y))
     xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
     h = ground_height(xy)
+    # The 40 m band, tested on 3 m blocks (10 × 10 cells) and spread back to the cells.
     near = town.driveable.buffer(40.0)
     shapely.prepare(near)
-    h[~shapely.contains_xy(near, xy[:, 0], xy[:, 1])] = np.nan
+    block = 10
+    bx = lo[0] + GROUND_RES_M * (np.arange(0, n_x, block) + 0.5 * block)
+    by = lo[1] + GROUND_RES_M * (np.arange(0, n_y, block) + 0.5 * block)
+    bgx, bgy = np.meshgrid(bx, by)
+    inside = shapely.contains_xy(near, bgx, bgy)
+    mask = np.repeat(np.repeat(inside, block, axis=0), block, axis=1)[:n_y, :n_x]
+    h[~mask.ravel()] = np.nan
     np.save(
         d / f"{log_id}_ground_height_surface____{town.city_name}.npy", h.reshape(n_y, n_x).astype(np.float16)
     )
