@@ -218,8 +218,10 @@ def replay(
         + (f"; send error p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms" if rate > 0 else "")
     )
     print(
-        f"  subscriber received {received} messages, {rbytes / 1e6:.0f} MB ({rbytes / 1e6 / max(s.wall_s, 1e-9):.0f} MB/s); "
-        f"reader thread busy {s.prepare_s:.2f} s, publish calls {s.publish_s:.2f} s; load avg at start {load0:.1f}"
+        f"  node sent {node.sent_messages} messages ({node.sent_bytes / 1e6:.0f} MB, "
+        f"{node.sent_bytes / 1e6 / max(s.wall_s, 1e-9):.0f} MB/s); the subscriber process got {received} "
+        f"({rbytes / 1e6:.0f} MB; best effort: it drops what it cannot take)\n"
+        f"  reader thread busy {s.prepare_s:.2f} s, publish calls {s.publish_s:.2f} s; load avg at start {load0:.1f}"
     )
     if rate > 0 and s.send_error_ns:
         late = np.asarray(s.send_error_ns) * 1e-6

@@ -98,6 +98,8 @@ class LogPlayerNode(Node):
                 serialize(static_tf_msg(self.log.calibration, self.plan.start_ns, self.frames))
             )
         self._last_clock_ns: int | None = None
+        self.sent_messages = 0
+        self.sent_bytes = 0
 
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
@@ -136,8 +138,11 @@ class LogPlayerNode(Node):
         if self.publish_clock and event.timestamp_ns != self._last_clock_ns:
             self.pubs[self.names.clock].publish(serialize(clock_msg(event.timestamp_ns)))
             self._last_clock_ns = event.timestamp_ns
-        for topic, msg in item:
-            self.pubs[topic].publish(msg)
+            self.sent_messages += 1
+        for topic, data in item:
+            self.pubs[topic].publish(data)
+            self.sent_messages += 1
+            self.sent_bytes += len(data)
 
     def _on_loop(self, pass_index: int) -> None:
         self.get_logger().info(
@@ -152,6 +157,7 @@ class LogPlayerNode(Node):
         p50, p99, worst = s.send_error_percentiles_ms()
         self.get_logger().info(
             f"replay finished: {s.published} events ({s.by_kind}), {s.skipped} skipped, "
+            f"{self.sent_messages} messages ({self.sent_bytes / 1e6:.1f} MB), "
             f"{s.dataset_s:.2f} s of data in {s.wall_s:.2f} s; send error p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms"
         )
 
