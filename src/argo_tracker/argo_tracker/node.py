@@ -1,0 +1,323 @@
+"""``tracker_node``: the map-aided LiDAR vehicle tracker on live topics.
+
+Subscribes ``points_topic`` (sensor QoS, egovehicle frame) and /tf (``map`` -> ``base_link``);
+map data come from the map server's services (``GetLocalMap`` tiles cached around the ego,
+lane directions batched through ``GetNearestCenterline`` / ``GetLaneSegments``), or from a map
+loaded by the node itself when ``map_path`` is set. Publishes ``objects_topic``
+(argo_msgs/TrackedObjectArray, frame ``map``, stamp = sweep time), ``markers_topic`` (cuboids with
+ids), ``step_time_topic`` (processing time per sweep, ms) and, when asked, debug clouds.
+
+Sweeps wait in a bounded queue (``queue_size``): when the tracker falls behind, the oldest sweep
+is dropped, never a backlog. A sweep stamped before the previous one (a replay loop) resets the
+tracker. Camera-mask pruning (default off): see ``argo_tracker.core.camera_mask``; a segmentation
+node publishes mono8 masks on ``camera_mask.mask_topic_pattern`` (``{camera}`` replaced), the
+camera infos come from ``camera_mask.info_topic_pattern`` and the extrinsics from /tf_static.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from std_msgs.msg import Float32
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
+
+from argo_common.ros.conversions import pointcloud2_to_array, time_to_ns, transform_to_se3
+from argo_common.ros.qos import RELIABLE_QOS, SENSOR_QOS, TF_STATIC_QOS
+from argo_msgs.msg import TrackedObjectArray
+from argo_msgs.srv import GetLaneSegments, GetLocalMap, GetNearestCenterline
+from argo_tracker import conversions as conv
+from argo_tracker.core.config import DESCRIPTIONS, TrackerConfig
+from argo_tracker.core.errors import MapUnavailableError, TrackerError
+from argo_tracker.core.map_access import LaneInfo, MapTile, TiledMap, local_tracker_map
+from argo_tracker.core.pose_buffer import PoseBuffer
+from argo_tracker.core.tracker import Tracker
+
+NODE_PARAMS: dict[str, tuple[Any, str]] = {
+    "map_path": (
+        "",
+        "HD map to load locally (AV1 map dir, AV2 log map dir, npz); empty = map-server services",
+    ),
+    "city_name": ("", "city of the map queries (empty: the map's only city)"),
+    "map_service_prefix": ("/argo/map_server", "namespace of the map server's services"),
+    "map_service_timeout_s": (2.0, "timeout of one map-server call (s)"),
+    "map_tile_size_m": (260.0, "side of the cached map tile around the ego (m)"),
+    "map_tile_resolution_m": (0.5, "cell size of the cached map tile (m)"),
+    "points_topic": ("/argo/lidar/points", "LiDAR sweeps (PointCloud2, egovehicle frame)"),
+    "objects_topic": ("/argo/tracker/objects", "tracks (argo_msgs/TrackedObjectArray, map frame)"),
+    "markers_topic": ("/argo/tracker/markers", "track cuboids and ids (MarkerArray)"),
+    "step_time_topic": ("/argo/tracker/step_ms", "processing time of each sweep (std_msgs/Float32, ms)"),
+    "debug_topic_prefix": ("/argo/tracker/debug", "prefix of the debug clouds (roi, nonground, segments)"),
+    "publish_debug_clouds": (False, "publish ROI, non-ground and segment clouds"),
+    "map_frame": ("map", "fixed (city) frame of tracks and /tf parent"),
+    "base_frame": ("base_link", "egovehicle frame: /tf child and the sweeps' frame"),
+    "queue_size": (2, "sweeps waiting to be tracked; when full, the oldest is dropped"),
+    "tf_tolerance_s": (0.1, "accept the nearest /tf pose within this time when it cannot interpolate (s)"),
+    "tf_wait_s": (0.3, "a sweep waits this long for its /tf pose before it is dropped (s)"),
+    "camera_mask.cameras": (["ring_front_center"], "cameras whose instance masks prune clusters"),
+    "camera_mask.mask_topic_pattern": ("/argo/segmentation/{camera}/mask", "mono8 instance masks"),
+    "camera_mask.info_topic_pattern": ("/argo/camera/{camera}/camera_info", "CameraInfo of each camera"),
+}
+
+
+class TrackerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("tracker_node", **kwargs)
+        defaults = TrackerConfig().to_flat()
+        self.p: dict[str, Any] = {}
+        for name, (default, desc) in NODE_PARAMS.items():
+            self.p[name] = self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
+        flat = {}
+        for name, default in defaults.items():
+            flat[name] = self.declare_parameter(
+                name, default, ParameterDescriptor(description=DESCRIPTIONS[name])
+            ).value
+        self.config = TrackerConfig.from_flat(flat)
+        self.tracker = Tracker(self.config, None)
+        self.poses = PoseBuffer()
+        self.static_tf: dict[str, Any] = {}
+        self.queue: deque[PointCloud2] = deque(maxlen=max(1, int(self.p["queue_size"])))
+        self.received_at: dict[int, float] = {}
+        self.lock = threading.Lock()
+        self.n_received = self.n_dropped = self.n_processed = self.n_no_pose = 0
+        self.step_ms: deque[float] = deque(maxlen=200)
+        self.last_stamp_ns: int | None = None
+        self.masks: dict[str, np.ndarray] = {}
+        self.camera_infos: dict[str, CameraInfo] = {}
+
+        self.io_group = MutuallyExclusiveCallbackGroup()
+        self.work_group = MutuallyExclusiveCallbackGroup()
+        self.client_group = ReentrantCallbackGroup()
+        self.objects_pub = self.create_publisher(
+            TrackedObjectArray, str(self.p["objects_topic"]), RELIABLE_QOS
+        )
+        self.markers_pub = self.create_publisher(MarkerArray, str(self.p["markers_topic"]), RELIABLE_QOS)
+        self.step_pub = self.create_publisher(Float32, str(self.p["step_time_topic"]), RELIABLE_QOS)
+        self.debug_pubs: dict[str, Any] = {}
+        if bool(self.p["publish_debug_clouds"]):
+            prefix = str(self.p["debug_topic_prefix"]).rstrip("/")
+            for name in ("roi", "nonground", "segments"):
+                self.debug_pubs[name] = self.create_publisher(PointCloud2, f"{prefix}/{name}", SENSOR_QOS)
+        self.create_subscription(PointCloud2, str(self.p["points_topic"]), self._on_cloud, SENSOR_QOS,
+                                 callback_group=self.io_group)  # fmt: skip
+        self.create_subscription(TFMessage, "/tf", self._on_tf, RELIABLE_QOS, callback_group=self.io_group)
+        self.create_subscription(
+            TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS, callback_group=self.io_group
+        )
+        if self.config.camera_mask.enabled:
+            for cam in list(self.p["camera_mask.cameras"]):
+                self.create_subscription(
+                    Image, str(self.p["camera_mask.mask_topic_pattern"]).format(camera=cam),
+                    lambda m, c=cam: self._on_mask(c, m), SENSOR_QOS, callback_group=self.io_group,
+                )  # fmt: skip
+                self.create_subscription(
+                    CameraInfo, str(self.p["camera_mask.info_topic_pattern"]).format(camera=cam),
+                    lambda m, c=cam: self.camera_infos.__setitem__(c, m), SENSOR_QOS, callback_group=self.io_group,
+                )  # fmt: skip
+        self.tracker.map = self._make_map()
+        self.create_timer(0.005, self._work, callback_group=self.work_group)
+        self.create_timer(5.0, self._report, callback_group=self.io_group)
+        self.get_logger().info(
+            f"tracking {self.p['points_topic']} -> {self.p['objects_topic']} "
+            f"(map: {self.p['map_path'] or self.p['map_service_prefix'] + ' services'}, "
+            f"ground {self.config.ground.method}, lane snap {self.config.orientation.lane_snap})"
+        )
+
+    # --- map -----------------------------------------------------------------------------------
+    def _make_map(self) -> TiledMap:
+        city = str(self.p["city_name"]) or None
+        size, res = float(self.p["map_tile_size_m"]), float(self.p["map_tile_resolution_m"])
+        margin = self.config.roi.driveable_margin_m
+        if self.p["map_path"]:
+            from argo_map_server.core import ArgoverseMap
+
+            argo_map = ArgoverseMap.load(str(self.p["map_path"]))
+            if city is None and len(argo_map.city_names) > 1:
+                self.get_logger().warning(f"map has cities {argo_map.city_names}; set city_name")
+            return local_tracker_map(argo_map, city, size, res, margin)
+        prefix = str(self.p["map_service_prefix"]).rstrip("/")
+        self.local_map_cli = self.create_client(
+            GetLocalMap, f"{prefix}/get_local_map", callback_group=self.client_group
+        )
+        self.nearest_cli = self.create_client(
+            GetNearestCenterline, f"{prefix}/get_nearest_centerline", callback_group=self.client_group
+        )
+        self.segments_cli = self.create_client(
+            GetLaneSegments, f"{prefix}/get_lane_segments", callback_group=self.client_group
+        )
+        self.intersection_cache: dict[int, bool] = {}
+        return TiledMap(self._fetch_tile, self._lane_query, size, res, min(100.0, size / 2), margin)
+
+    def _call(self, client: Any, request: Any) -> Any:
+        timeout = float(self.p["map_service_timeout_s"])
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise MapUnavailableError(f"map service {client.srv_name} not available")
+        future = client.call_async(request)
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout) or future.result() is None:
+            raise MapUnavailableError(f"map service {client.srv_name} did not answer in {timeout} s")
+        resp = future.result()
+        if hasattr(resp, "success") and not resp.success:
+            raise MapUnavailableError(f"map service {client.srv_name}: {resp.message}")
+        return resp
+
+    def _fetch_tile(self, center_xy: np.ndarray, size_m: float, resolution_m: float) -> MapTile:
+        req = GetLocalMap.Request(
+            city_name=str(self.p["city_name"]), center_x=float(center_xy[0]), center_y=float(center_xy[1]),
+            size_m=float(size_m), resolution_m=float(resolution_m),
+        )  # fmt: skip
+        return conv.tile_from_local_map(self._call(self.local_map_cli, req))
+
+    def _lane_query(self, xy: np.ndarray) -> LaneInfo:
+        req = GetNearestCenterline.Request(
+            city_name=str(self.p["city_name"]), x=xy[:, 0].tolist(), y=xy[:, 1].tolist()
+        )
+        resp = self._call(self.nearest_cli, req)
+        ids = [int(i) for i in resp.lane_ids]
+        unknown = sorted({i for i, ok in zip(ids, resp.valid) if ok and i not in self.intersection_cache})
+        if unknown:
+            seg = self._call(
+                self.segments_cli, GetLaneSegments.Request(city_name=str(self.p["city_name"]), ids=unknown)
+            )
+            for i, s, ok in zip(unknown, seg.segments, seg.valid):
+                self.intersection_cache[i] = bool(ok and s.is_intersection)
+        inter = np.array([self.intersection_cache.get(i, False) for i in ids], dtype=bool)
+        return conv.lane_info_from_nearest(resp, inter)
+
+    # --- inputs --------------------------------------------------------------------------------
+    def _on_tf(self, msg: TFMessage) -> None:
+        for t in msg.transforms:
+            if t.header.frame_id == self.p["map_frame"] and t.child_frame_id == self.p["base_frame"]:
+                if self.poses.add(time_to_ns(t.header.stamp), transform_to_se3(t)):
+                    self.get_logger().info("/tf went back in time: pose buffer cleared (replay loop?)")
+
+    def _on_tf_static(self, msg: TFMessage) -> None:
+        for t in msg.transforms:
+            if t.header.frame_id == self.p["base_frame"]:
+                self.static_tf[t.child_frame_id] = transform_to_se3(t)
+
+    def _on_mask(self, camera: str, msg: Image) -> None:
+        try:
+            self.masks[camera] = conv.mask_from_image(msg)
+        except TrackerError as exc:
+            self.get_logger().warning(f"mask of {camera}: {exc}", throttle_duration_sec=5.0)
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        with self.lock:
+            self.n_received += 1
+            if len(self.queue) == self.queue.maxlen:
+                self.n_dropped += 1  # deque(maxlen) drops the oldest on append
+                self.received_at.pop(id(self.queue[0]), None)
+            self.queue.append(msg)
+            self.received_at[id(msg)] = time.monotonic()
+
+    # --- processing ----------------------------------------------------------------------------
+    def _work(self) -> None:
+        with self.lock:
+            if not self.queue:
+                return
+            msg = self.queue[0]
+        stamp_ns = time_to_ns(msg.header.stamp)
+        pose = self.poses.lookup(stamp_ns, int(float(self.p["tf_tolerance_s"]) * 1e9))
+        if pose is None:
+            waited_s = time.monotonic() - self.received_at.get(id(msg), time.monotonic())
+            if waited_s > float(self.p["tf_wait_s"]):
+                self._pop(msg)
+                self.n_no_pose += 1
+                self.get_logger().warning(
+                    f"no {self.p['map_frame']}->{self.p['base_frame']} pose at {stamp_ns}: sweep dropped",
+                    throttle_duration_sec=5.0,
+                )
+            return  # wait for /tf
+        self._pop(msg)
+        if msg.header.frame_id and msg.header.frame_id != self.p["base_frame"]:
+            self.get_logger().warning(
+                f"sweep in frame {msg.header.frame_id!r}, expected {self.p['base_frame']!r}: dropped",
+                throttle_duration_sec=5.0,
+            )
+            return
+        if self.last_stamp_ns is not None and stamp_ns < self.last_stamp_ns:
+            self.get_logger().info("sweep stamps went back in time: tracker reset (replay loop?)")
+        self.last_stamp_ns = stamp_ns
+        if self.config.camera_mask.enabled:
+            self._update_cameras()
+        t0 = time.perf_counter()
+        try:
+            points = pointcloud2_to_array(msg)
+            res = self.tracker.step(points, pose, stamp_ns, masks=dict(self.masks))
+        except (TrackerError, ValueError) as exc:
+            self.get_logger().error(f"sweep {stamp_ns}: {exc}", throttle_duration_sec=2.0)
+            return
+        wall_ms = (time.perf_counter() - t0) * 1e3
+        self.n_processed += 1
+        self.step_ms.append(res.timings_ms["total"])
+        frame = str(self.p["map_frame"])
+        self.objects_pub.publish(conv.tracks_msg(res.objects, frame, stamp_ns))
+        self.markers_pub.publish(conv.track_markers(res.objects, frame, stamp_ns))
+        self.step_pub.publish(Float32(data=float(wall_ms)))
+        if self.debug_pubs:
+            xyz = np.stack([points["x"], points["y"], points["z"]], 1)
+            base = str(self.p["base_frame"])
+            self.debug_pubs["roi"].publish(conv.debug_cloud(xyz[res.roi_index], None, base, stamp_ns))
+            self.debug_pubs["nonground"].publish(
+                conv.debug_cloud(xyz[res.nonground_index], None, base, stamp_ns)
+            )
+            seg = res.segment_labels >= 0
+            self.debug_pubs["segments"].publish(
+                conv.debug_cloud(xyz[res.nonground_index][seg], res.segment_labels[seg], base, stamp_ns)
+            )
+
+    def _pop(self, msg: PointCloud2) -> None:
+        with self.lock:
+            if self.queue and self.queue[0] is msg:
+                self.queue.popleft()
+            self.received_at.pop(id(msg), None)
+
+    def _update_cameras(self) -> None:
+        cams = []
+        for name, info in self.camera_infos.items():
+            extr = self.static_tf.get(f"{name}_optical") or self.static_tf.get(name)
+            if extr is not None:
+                cams.append(conv.camera_from_info(name, info, extr))
+        self.tracker.cameras = cams
+
+    def _report(self) -> None:
+        if not self.step_ms:
+            return
+        ms = np.asarray(self.step_ms)
+        self.get_logger().info(
+            f"sweeps {self.n_processed}/{self.n_received} (dropped {self.n_dropped} behind, {self.n_no_pose} "
+            f"without pose); step p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms; "
+            f"{len(self.tracker.tracks)} tracks"
+        )
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrackerNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,82 @@
+"""Detection gates, smallest-enclosing-circle centre, fragment merging, hidden-side completion."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from argo_tracker.core.config import DetectionConfig
+from argo_tracker.core.detection import (
+    detect_vehicles,
+    hidden_side_shift,
+    merge_fragments,
+    min_area_rect,
+    smallest_enclosing_circle,
+)
+
+
+def _car_surface(center, yaw, rng, length=4.5, width=1.8, height=1.5, n=600) -> np.ndarray:
+    """Points on the two faces of a car visible from a sensor at the origin (an L-shape), z 0.3..h."""
+    u = rng.uniform(-0.5, 0.5, n)
+    side = np.c_[u * length, np.full(n, -width / 2)]
+    rear = np.c_[np.full(n // 3, -length / 2), rng.uniform(-0.5, 0.5, n // 3) * width]
+    xy = np.concatenate([side, rear])
+    c, s = np.cos(yaw), np.sin(yaw)
+    xy = xy @ np.array([[c, -s], [s, c]]).T + center
+    z = rng.uniform(0.3, height, len(xy))
+    return np.c_[xy, z]
+
+
+def test_mec_exact_on_known_circle() -> None:
+    ang = np.linspace(0, 2 * np.pi, 50, endpoint=False)
+    pts = np.c_[3 + 2 * np.cos(ang), -1 + 2 * np.sin(ang)]
+    c, r = smallest_enclosing_circle(np.concatenate([pts, [[3.5, -1.2]]]))
+    np.testing.assert_allclose(c, [3, -1], atol=1e-3)
+    assert abs(r - 2.0) < 1e-3
+
+
+def test_min_area_rect_heading_and_extent() -> None:
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-0.5, 0.5, (400, 1))
+    outline = np.concatenate(
+        [np.c_[u * 4.5, np.full((400, 1), s * 0.9)] for s in (-1, 1)]
+        + [np.c_[np.full((400, 1), s * 2.25), u * 1.8] for s in (-1, 1)]
+    )
+    c, s_ = np.cos(0.4), np.sin(0.4)
+    pts = outline @ np.array([[c, -s_], [s_, c]]).T
+    _, length, width, yaw = min_area_rect(pts)
+    assert abs(length - 4.5) < 0.1 and abs(width - 1.8) < 0.1
+    assert abs(((yaw - 0.4) + np.pi / 2) % np.pi - np.pi / 2) < 0.02
+
+
+def test_car_detected_wall_and_pole_rejected() -> None:
+    rng = np.random.default_rng(1)
+    car = _car_surface(np.array([12.0, 3.0]), 0.2, rng)
+    wall = np.c_[rng.uniform(-20, -8, 800), np.full(800, 6.0), rng.uniform(0.3, 2.5, 800)]  # 12 m long
+    pole = np.c_[rng.normal(0, 0.05, (60, 2)) + [5.0, -6.0], rng.uniform(0.3, 2.6, 60)]  # 0.1 m wide
+    pts = np.concatenate([car, wall, pole])
+    labels = np.r_[np.zeros(len(car), int), np.ones(800, int), np.full(60, 2)]
+    dets = detect_vehicles(pts, labels, np.zeros(len(pts)), DetectionConfig())
+    assert len(dets) == 1
+    # The L-shape's enclosing circle is centred on its diagonal: the true centre.
+    np.testing.assert_allclose(dets.center_m[0, :2], [12.0, 3.0], atol=0.25)
+    assert abs(dets.center_m[0, 2] - 0.8) < 1e-9  # ground + half the predefined box height
+    assert dets.num_points[0] == len(car)
+
+
+def test_merge_fragments_joins_one_car_not_two() -> None:
+    rng = np.random.default_rng(2)
+    front = np.c_[rng.uniform(0.5, 2.2, 100), rng.uniform(-0.9, 0.9, 100)]
+    back = np.c_[rng.uniform(-2.2, -1.0, 100), rng.uniform(-0.9, 0.9, 100)]
+    other = np.c_[rng.uniform(4.0, 8.5, 200), rng.uniform(-0.9, 0.9, 200)]  # the next car, 1.8 m on
+    xy = np.concatenate([front, back, other])
+    labels = np.r_[np.zeros(100, int), np.ones(100, int), np.full(200, 2)]
+    out = merge_fragments(xy, labels, merge_distance_m=3.0, max_length_m=7.5, max_width_m=3.5)
+    assert out[0] == out[150]  # the two halves merged
+    assert out[250] != out[0]  # the neighbour stays apart (the union would be 10.7 m long)
+
+
+def test_hidden_side_shift_end_face() -> None:
+    # Only the rear face (1.8 m wide, thin) of a car ahead on +x is visible: the car extends away.
+    shift, yaw = hidden_side_shift(np.array([20.0, 0.0]), 1.8, 0.05, np.pi / 2, np.zeros(2), (4.5, 1.9, 1.6))
+    np.testing.assert_allclose(shift, [(4.5 - 0.05) / 2, 0.0], atol=1e-9)
+    assert abs(abs(yaw) - 0.0) < 1e-9  # the box length runs along +x (mod pi)
