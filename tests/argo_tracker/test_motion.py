@@ -18,7 +18,7 @@ def test_icp_recovers_known_motion_batched() -> None:
     motions = [(0.05, np.array([1.2, 0.3])), (-0.1, np.array([-0.5, 0.8])), (0.0, np.array([0.0, 0.0]))]
     src, dst = [], []
     for k, (yaw, t) in enumerate(motions):
-        p = _l_shape(rng) + [10.0 * k, 5.0]
+        p = _l_shape(rng) + np.array([10.0 * k, 5.0])
         c, s = np.cos(yaw), np.sin(yaw)
         src.append(p)
         dst.append(p @ np.array([[c, -s], [s, c]]).T + t)
