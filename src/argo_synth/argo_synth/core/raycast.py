@@ -120,9 +120,9 @@ def _candidate_pairs(
     rel = (rel + np.pi) % (2.0 * np.pi) - np.pi
     az_lo = az_c + rel.min(axis=1)
     az_hi = az_c + rel.max(axis=1)
-    j0 = np.floor((az_lo - rays.azimuth0_rad[lidar]) / step).astype(np.int64) - 1
-    j1 = np.ceil((az_hi - rays.azimuth0_rad[lidar]) / step).astype(np.int64) + 1
-    n_az = np.where(inside, n_a, np.minimum(j1 - j0 + 1, n_a))
+    j0 = np.ceil((az_lo - rays.azimuth0_rad[lidar]) / step - 1e-9).astype(np.int64)
+    j1 = np.floor((az_hi - rays.azimuth0_rad[lidar]) / step + 1e-9).astype(np.int64)
+    n_az = np.where(inside, n_a, np.clip(j1 - j0 + 1, 0, n_a))
     j0 = np.where(inside, 0, j0)
     # Elevation interval: steepest up/down sight lines over the box.
     d_near = np.maximum(d_min, 1e-3)
