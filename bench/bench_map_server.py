@@ -171,6 +171,21 @@ def bench_av2_log(data: Path, repeat: int) -> None:
     row("driveable-area + ground mask, 1 sweep", t_f, t_f_av2, extra)
     if "filter_av2" in CPU_TIMES:
         row("  same, CPU time of the process", CPU_TIMES["filter"], CPU_TIMES["filter_av2"])
+    # the paper's API as a user chains it: driveable points first, then ground removal of those
+    t_p = timeit(
+        lambda: ours.remove_ground_surface(ours.remove_non_driveable_area_points(pts)), repeat, warmup=3
+    )
+    n_p = len(ours.remove_ground_surface(ours.remove_non_driveable_area_points(pts)))
+    t_p_av2 = None
+    if av2m is not None:
+        t_p_av2 = timeit(
+            lambda: av2m.remove_ground_surface(av2m.remove_non_drivable_area_points(pts)), repeat, warmup=3
+        )
+        n_p_av2 = len(av2m.remove_ground_surface(av2m.remove_non_drivable_area_points(pts)))
+        extra_p = f"kept {n_p}; av2 kept {n_p_av2}"
+    else:
+        extra_p = f"kept {n_p}"
+    row("remove_non_driveable_area_points + remove_ground", t_p, t_p_av2, extra_p)
     t_da = timeit(lambda: city.get_raster_layer_points_boolean(pts, "driveable_area"), repeat, warmup=3)
     t_g = timeit(lambda: city.get_ground_points_boolean(pts), repeat, warmup=3)
     row("  of which driveable-area mask", t_da)

@@ -218,6 +218,15 @@ def test_bad_requests_are_answered_not_fatal(server, ros_node, spin) -> None:
         GetLanesInBox.Request(x=math.nan, y=0.0, radius_m=1.0),
     )
     assert not r.success
+    r = _call(
+        spin,
+        server,
+        ros_node,
+        GetLanesInBox,
+        "get_lanes_in_box",
+        GetLanesInBox.Request(x=0.0, y=0.0, radius_m=1e4),
+    )
+    assert not r.success and "max_box_radius_m" in r.message
     # still serving after all that
     r = _call(
         spin,

@@ -67,6 +67,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "max_request_ids": (10_000, "request size limit: lane ids per GetLaneSegments call"),
     "max_request_trajectories": (2_000, "request size limit: trajectories per GetCandidateCenterlines call"),
     "max_local_map_cells": (4_000_000, "request size limit: cells of a GetLocalMap tile"),
+    "max_box_radius_m": (500.0, "request size limit: radius_m of a GetLanesInBox call"),
     "default_max_candidates": (6, "candidate centerlines per trajectory when a request says 0"),
     "default_local_map_resolution_m": (1.0, "GetLocalMap resolution when a request says 0"),
     "default_render_resolution_m": (0.2, "RenderBev resolution when a request says 0"),
@@ -268,6 +269,10 @@ class MapServerNode(Node):
 
     def _lanes_in_box(self, req: GetLanesInBox.Request, resp: GetLanesInBox.Response) -> Any:
         city = self._city(req.city_name)
+        if float(req.radius_m) > float(self.p["max_box_radius_m"]):
+            raise InvalidQueryError(
+                f"radius_m={req.radius_m} exceeds max_box_radius_m={self.p['max_box_radius_m']}"
+            )
         ids = city.get_lane_ids_in_xy_bbox(float(req.x), float(req.y), float(req.radius_m))
         resp.lane_ids = _i64(ids)
         resp.message = "" if ids else "no lane in the box"

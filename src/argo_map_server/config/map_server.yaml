@@ -11,6 +11,7 @@ map_server:
     max_request_ids: 10000
     max_request_trajectories: 2000
     max_local_map_cells: 4000000
+    max_box_radius_m: 500.0
     default_max_candidates: 6
     default_local_map_resolution_m: 1.0
     default_render_resolution_m: 0.2
