@@ -9,7 +9,7 @@
 - inference: one ``predict(scene, K=6)`` per agent, after the method is fitted (the issue's
   target for nn_map_prune / best: <= 2 ms).
 
-Figures are wall-clock medians and means over the first ``--n`` sequences of the ``val`` split,
+Figures are wall-clock and thread-CPU medians and means over the first ``--n`` sequences of the ``val`` split,
 single process. Prints one line per figure.
 """
 
@@ -29,12 +29,24 @@ from argo_forecaster.evaluate import load_map
 from argo_map_server.core.curvilinear import CurvilinearFrame
 
 
-def _stats(name: str, times_s: list[float], unit: str) -> None:
-    ms = np.asarray(times_s) * 1000.0
+def _stats(name: str, times_s: list[tuple[float, float]], unit: str) -> None:
+    """Wall and this thread's CPU time (the CPU figure is less disturbed by other processes)."""
+    wall = np.asarray([t[0] for t in times_s]) * 1000.0
+    cpu = np.asarray([t[1] for t in times_s]) * 1000.0
     print(
-        f"{name:<38} median {statistics.median(ms):8.3f} ms  mean {ms.mean():8.3f} ms  "
-        f"p90 {np.percentile(ms, 90):8.3f} ms  ({len(ms)} {unit})"
+        f"{name:<44} wall median {statistics.median(wall):7.3f} mean {wall.mean():7.3f} p90 "
+        f"{np.percentile(wall, 90):7.3f} ms | cpu median {statistics.median(cpu):7.3f} mean {cpu.mean():7.3f} ms"
+        f"  ({len(wall)} {unit})"
     )
+
+
+class _Timer:
+    def __enter__(self) -> _Timer:
+        self.w, self.c = time.perf_counter(), time.thread_time()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.elapsed = (time.perf_counter() - self.w, time.thread_time() - self.c)
 
 
 def main() -> None:
@@ -61,15 +73,14 @@ def main() -> None:
     cand_t, curv_t, total_t = [], [], []
     for s in seqs:
         obs = s.scene.agent.xy
-        t0 = time.perf_counter()
-        lines = m.get_candidate_centerlines_for_traj(obs, max_candidates=6, city_name=s.scene.city_name)
-        t1 = time.perf_counter()
-        for cl in lines:
-            CurvilinearFrame.from_centerline(cl).to_curvilinear(obs)
-        t2 = time.perf_counter()
-        cand_t.append(t1 - t0)
-        curv_t.append(t2 - t1)
-        total_t.append(t2 - t0)
+        with _Timer() as t1:
+            lines = m.get_candidate_centerlines_for_traj(obs, max_candidates=6, city_name=s.scene.city_name)
+        with _Timer() as t2:
+            for cl in lines:
+                CurvilinearFrame.from_centerline(cl).to_curvilinear(obs)
+        cand_t.append(t1.elapsed)
+        curv_t.append(t2.elapsed)
+        total_t.append((t1.elapsed[0] + t2.elapsed[0], t1.elapsed[1] + t2.elapsed[1]))
     _stats("map: candidate centerlines", cand_t, "seqs")
     _stats("map: curvilinear transform", curv_t, "seqs")
     _stats("map features (candidates + curvilinear)", total_t, "seqs")
@@ -84,9 +95,9 @@ def main() -> None:
             continue
         times = []
         for s in seqs:
-            t0 = time.perf_counter()
-            f.predict(s.scene, args.k)
-            times.append(time.perf_counter() - t0)
+            with _Timer() as t:
+                f.predict(s.scene, args.k)
+            times.append(t.elapsed)
         _stats(f"inference {name} (K={args.k}, fit {fit_s:.1f} s)", times, "agents")
 
 

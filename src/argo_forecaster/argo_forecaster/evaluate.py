@@ -10,7 +10,8 @@ of ``--train-data`` (default: ``--data``). The JSON::
     {"method": NAME, "n_sequences": N, "split": ..., "K": {"1": {"minADE", "minFDE", "DAC", "MR",
      "brier_minFDE"}, ...}, "timing_ms_per_seq": ...}
 
-(``timing_ms_per_seq``: mean wall time of one ``predict`` at the largest K). ``--method all``
+(``timing_ms_per_seq``: mean wall time of one ``predict`` at the largest K, the first call for
+the sequence, so per-sequence work such as the candidate-centerline search is included). ``--method all``
 writes ``{"methods": {NAME: <that object> | {"error": why}}}`` and prints Table 4's layout.
 """
 
@@ -61,7 +62,7 @@ def _score_one(i: int) -> tuple[dict[int, SequenceScore], float]:
     ks: list[int] = _CTX["ks"]
     out: dict[int, SequenceScore] = {}
     elapsed = 0.0
-    for k in ks:
+    for k in sorted(ks, reverse=True):  # the largest K first, timed cold (methods may reuse work)
         t0 = time.perf_counter()
         fc = forecaster.predict(seq.scene, k)
         if k == ks[-1]:
