@@ -28,7 +28,7 @@ from argo_common.core.data import argoverse_data_dir
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_PROFILE = REPO / "config" / "fastdds_loopback.xml"
-SHUTDOWN_ORDER = ["log_player", "tracker", "forecaster_node", "map_server", "bag_recorder"]
+SHUTDOWN_ORDER = ["log_player", "tracker_node", "forecaster_node", "map_server", "bag_recorder"]
 
 
 def log(msg: str) -> None:
@@ -106,15 +106,67 @@ def overrides(scene: dict[str, Any], args: argparse.Namespace, out: Path) -> dic
     return {
         "recorder": {"output": str(out / "bag"), "topics": [""]},
         "map_server": {"map_path": str(scene["map_path"])},
-        "tracker": {},
+        "tracker": {"city_name": city},
         "forecaster": {
             "method": choose_method(args.method, models_dir),
             "models_dir": str(models_dir),
             "city_name": city,
             "input_topic": "/argo/tracker/objects",
         },
-        "log_player": {"log_dir": str(scene["log_dir"]), "rate": float(args.rate), "loop": False},
+        "log_player": {
+            "log_dir": str(scene["log_dir"]),
+            "rate": float(args.rate),
+            "loop": False,
+            "start_paused": True,  # resumed once every consumer has subscribed
+        },
     }
+
+
+# Who must be listening before the replay starts: the recorder on every stream, the tracker on the
+# cloud, tracker and forecaster on /tf.
+REQUIRED_SUBSCRIBERS = {
+    "/argo/lidar/points": 2,
+    "/argo/ground_truth/objects": 1,
+    "/tf": 3,
+    "/tf_static": 1,
+    "/argo/tracker/objects": 2,
+    "/argo/forecaster/forecasts": 1,
+}
+
+
+def wait_subscribed(node, launcher: ProcessLauncher | None, timeout_s: float, executor=None) -> None:
+    import rclpy
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        missing = {t: n for t, n in REQUIRED_SUBSCRIBERS.items() if node.count_subscribers(t) < n}
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise LaunchError(f"subscribers missing after {timeout_s:.0f} s: {missing}")
+        if launcher is not None:
+            launcher.check()
+        if executor is not None:
+            executor.spin_once(timeout_sec=0.05)
+        else:
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def resume(node, executor=None) -> None:
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    client = node.create_client(Trigger, "/log_player/resume")
+    if not client.wait_for_service(timeout_sec=20.0):
+        raise LaunchError("/log_player/resume not available")
+    future = client.call_async(Trigger.Request())
+    if executor is not None:
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+    else:
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+    if not future.done() or not future.result().success:
+        raise LaunchError("log player did not resume")
+    node.destroy_client(client)
 
 
 # -- 2a. separate processes ------------------------------------------------------------------------
@@ -141,6 +193,8 @@ def run_processes(scene: dict[str, Any], args: argparse.Namespace, out: Path) ->
             log(f"starting {spec.name}")
             launcher.start(spec)
             launcher.wait_ready(spec, probe.is_ready, timeout_s=args.ready_timeout)
+        wait_subscribed(probe_node, launcher, timeout_s=args.ready_timeout)
+        resume(probe_node)
         log(f"replaying at rate {args.rate}")
         player_log = out / "logs" / "log_player.log"
         reason = launcher.spin(
@@ -192,6 +246,12 @@ def run_single_process(scene: dict[str, Any], args: argparse.Namespace, out: Pat
         player = LogPlayerNode()
         nodes.append(player)
         executor.add_node(player)
+        probe = rclpy.create_node("argo_demo_probe")
+        executor.add_node(probe)
+        nodes.append(probe)
+        wait_subscribed(probe, None, timeout_s=args.ready_timeout, executor=executor)
+        player.replayer.resume()
+        log(f"replaying at rate {args.rate} (single process)")
         deadline = time.monotonic() + args.timeout
         while not player.replayer.finished.is_set() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)

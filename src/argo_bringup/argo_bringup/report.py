@@ -221,9 +221,9 @@ def render_bev(rec: DemoRecord, map_path: Path | None, out_png: Path, radius_m: 
             ax.text(0.01, 0.99, f"map layer unavailable: {exc}", transform=ax.transAxes, va="top", fontsize=8)
     if rec.last_cloud is not None and pose is not None:
         cloud_pose = _pose_at(rec, rec.last_cloud_stamp) or pose
-        pts = cloud_pose.transform_points(rec.last_cloud)[::3]
+        pts = cloud_pose.transform_points(rec.last_cloud)
         ax.scatter(
-            pts[:, 0], pts[:, 1], s=0.2, c=pts[:, 2], cmap="viridis", alpha=0.6, zorder=2, linewidths=0
+            pts[:, 0], pts[:, 1], s=0.3, c=pts[:, 2], cmap="viridis", alpha=0.6, zorder=2, linewidths=0
         )
 
     def box(o: ObjectState, color: str, lw: float, label: str | None) -> None:
@@ -232,7 +232,9 @@ def render_bev(rec: DemoRecord, map_path: Path | None, out_png: Path, radius_m: 
         corners = half @ np.array([[c, s], [-s, c]]) + o.center_m[:2]
         ax.add_patch(MplPolygon(corners, closed=True, fill=False, ec=color, lw=lw, zorder=4))
         if label:
-            ax.text(o.center_m[0], o.center_m[1] + 1.5, label, color=color, fontsize=7, zorder=5)
+            ax.text(
+                o.center_m[0], o.center_m[1] + 1.5, label, color=color, fontsize=7, zorder=5, clip_on=True
+            )
 
     for o in rec.gt.get(stamp, []):
         box(o, "#2ca02c", 1.0, None)

@@ -34,7 +34,11 @@ NODES: dict[str, NodeEntry] = {
         ready_services=("/argo/map_server/get_candidate_centerlines",),
     ),
     "tracker": NodeEntry(
-        "tracker", "argo_tracker", "tracker_node", "tracker.yaml", ready_topics=("/argo/tracker/objects",)
+        "tracker_node",
+        "argo_tracker",
+        "tracker_node",
+        "tracker_node.yaml",
+        ready_topics=("/argo/tracker/objects",),
     ),
     "forecaster": NodeEntry(
         "forecaster_node",
