@@ -67,3 +67,11 @@ def test_transform_buffer_nearest_stamp() -> None:
     t = buf.lookup("base_link", 2.02)
     assert t is not None and t.translation[0] == 2.0
     assert buf.lookup("base_link", 2.5) is None and buf.lookup("lidar", 2.0) is None
+
+
+def test_non_finite_positions_are_skipped() -> None:
+    h = TrackHistories()
+    feed(h, 0.0, 5)
+    h.update(0.5, ["a", "b"], ["VEHICLE", "PEDESTRIAN"], np.array([[np.nan, 0.0, 0.0], [1.0, 1.0, 0.0]]))
+    assert len(h.tracks["a"].t) == 5 and len(h.tracks["b"].t) == 6
+    assert np.isfinite(h.scenes("PIT")[0][1].agent.xy).all()
