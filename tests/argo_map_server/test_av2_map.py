@@ -196,3 +196,18 @@ def test_load_detects_log_dir_and_json(av2_log_dirs) -> None:
     m2 = ArgoverseMap.load(js)
     assert m1.city_names == m2.city_names == ["PIT"]
     assert len(m1.lane_segments()) == len(m2.lane_segments())
+
+
+def test_forecasting_scenario_map_takes_city_from_parquet(argoverse_data: Path) -> None:
+    scenario = argoverse_data / "av2" / "forecasting" / "0a1e6f0a-1817-4a98-b02e-db8c9327d151"
+    m = ArgoverseMap.load(scenario)
+    assert m.city_names == ["ATX"]  # the scenario's city column says "austin"
+    data = _archive(scenario)
+    assert len(m.lane_segments()) == len(data["lane_segments"])
+    assert not m.has_ground_height()
+    df = pd.read_parquet(scenario / "scenario_0a1e6f0a-1817-4a98-b02e-db8c9327d151.parquet")
+    focal = df[df["track_id"] == df["focal_track_id"].iloc[0]].sort_values("timestep")
+    xy = focal[["position_x", "position_y"]].to_numpy()
+    # the focal agent drives on the map: its positions are in the driveable area and near lanes
+    assert m.get_raster_layer_points_boolean(xy, "driveable_area").mean() > 0.9
+    assert len(m.get_candidate_centerlines_for_traj(xy[:50])) >= 1

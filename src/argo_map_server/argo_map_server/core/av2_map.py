@@ -20,6 +20,15 @@ from .raster import RasterLayer, Sim2, rasterize_polygons
 #: av2-api ``ONLINE_RASTER_RESOLUTION_M``: drivable area / ROI are rasterised at 10 cm.
 AV2_RASTER_RESOLUTION_M = 0.1
 _CITY_RE = re.compile(r"____([A-Z]{3})_city_\d+")
+#: AV2 motion-forecasting scenarios name the city in full (``city`` column of the scenario parquet)
+AV2_CITY_CODES = {
+    "austin": "ATX",
+    "dearborn": "DTW",
+    "miami": "MIA",
+    "pittsburgh": "PIT",
+    "palo-alto": "PAO",
+    "washington-dc": "WDC",
+}
 
 
 def is_av2_map_dir(path: Path) -> bool:
@@ -48,7 +57,7 @@ def load_av2_map_dir(map_dir: Path, raster_resolution_m: float = AV2_RASTER_RESO
         raise MapFormatError(map_dir, f"expected one log_map_archive_*.json, found {len(jsons)}")
     json_path = jsons[0]
     m = _CITY_RE.search(json_path.name)
-    city = m.group(1) if m else "UNKNOWN"
+    city = m.group(1) if m else _scenario_city(map_dir) or "UNKNOWN"
     try:
         data = json.loads(json_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
@@ -98,6 +107,23 @@ def load_av2_map_dir(map_dir: Path, raster_resolution_m: float = AV2_RASTER_RESO
         pedestrian_crossings=_ped_crossings(json_path, data),
     )
     return city_map
+
+
+def _scenario_city(map_dir: Path) -> str | None:
+    """City code of an AV2 forecasting scenario dir (its map JSON name carries no city)."""
+    parquets = sorted(map_dir.glob("scenario_*.parquet"))
+    if not parquets:
+        return None
+    import pyarrow.parquet as pq
+
+    try:
+        col = pq.read_table(parquets[0], columns=["city"]).column("city")
+    except (OSError, KeyError, ValueError) as exc:
+        raise MapFormatError(parquets[0], f"no readable 'city' column ({exc})") from None
+    if len(col) == 0:
+        return None
+    name = str(col[0].as_py())
+    return AV2_CITY_CODES.get(name.lower(), name.upper())
 
 
 def _ped_crossings(path: Path, data: dict[str, Any]) -> list[NDArrayFloat]:
