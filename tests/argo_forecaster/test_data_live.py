@@ -74,4 +74,7 @@ def test_non_finite_positions_are_skipped() -> None:
     feed(h, 0.0, 5)
     h.update(0.5, ["a", "b"], ["VEHICLE", "PEDESTRIAN"], np.array([[np.nan, 0.0, 0.0], [1.0, 1.0, 0.0]]))
     assert len(h.tracks["a"].t) == 5 and len(h.tracks["b"].t) == 6
-    assert np.isfinite(h.scenes("PIT")[0][1].agent.xy).all()
+    assert h.scenes("PIT") == []  # not seen (validly) in the newest frame
+    h.update(0.6, ["a"], ["VEHICLE"], np.array([[6.0, 0.0, 1.0]]))
+    scene = h.scenes("PIT")[0][1]
+    assert scene.agent.xy.shape == (6, 2) and np.isfinite(scene.agent.xy).all()
