@@ -133,3 +133,46 @@ def test_single_npz_file_and_bad_files(centerline_dir: Path, tmp_path: Path) -> 
         ArgoverseMap.load(
             tmp_path / "nothing_here" if (tmp_path / "nothing_here").mkdir() is None else tmp_path
         )
+
+
+@pytest.mark.parametrize("log", ["7fab2350", "3b3570b4"])
+def test_inferred_topology_matches_av2_ground_truth(av2_maps, tmp_path: Path, log: str) -> None:
+    """Strip an AV2 log map to its centerlines (the npz format), infer, compare with the JSON graph."""
+    truth = av2_maps[log].city()
+    lanes = truth.lane_segments
+    ids = np.array(list(lanes))
+    cls = [lanes[i].centerline[:, :2] for i in ids]
+    path = tmp_path / f"{truth.city_name}_lane_centerlines.npz"
+    np.savez(
+        path,
+        lane_ids=ids,
+        offsets=np.concatenate([[0], np.cumsum([len(c) for c in cls])]),
+        points=np.concatenate(cls),
+    )
+    inferred = ArgoverseMap.load(path).lane_segments()
+    tp = fp = fn = 0
+    for i in ids:
+        want = {s for s in lanes[i].successors if s in lanes}
+        got = set(inferred[i].successors)
+        tp, fp, fn = tp + len(want & got), fp + len(got - want), fn + len(want - got)
+    assert tp / (tp + fp) >= 0.98 and tp / (tp + fn) >= 0.98
+
+    def same_direction(a: int, b: int) -> bool:
+        da = lanes[a].centerline[-1, :2] - lanes[a].centerline[0, :2]
+        db = lanes[b].centerline[-1, :2] - lanes[b].centerline[0, :2]
+        return float(np.dot(da, db)) > 0
+
+    hit = miss = wrong = 0
+    for i in ids:
+        for want, got in (
+            (lanes[i].l_neighbor_id, inferred[i].l_neighbor_id),
+            (lanes[i].r_neighbor_id, inferred[i].r_neighbor_id),
+        ):
+            want = want if want in lanes else None
+            if want is not None and same_direction(i, want):  # only same-direction neighbours are inferred
+                hit += got == want
+                miss += got != want
+            if got is not None and got != want:
+                wrong += 1
+    assert hit / (hit + miss) >= 0.85
+    assert hit / (hit + wrong) >= 0.6  # AV2 leaves many lanes in intersections without neighbours
