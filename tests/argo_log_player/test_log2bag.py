@@ -9,6 +9,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pyarrow.feather as feather
 import pytest
 import yaml
 from rosbags.rosbag2 import Reader
@@ -35,6 +36,23 @@ def test_done_when_av2_log(av2_log: Path, tmp_path: Path) -> None:
     clouds = [deserialize(raw, t) for topic, t, _, raw in msgs if t == "sensor_msgs/msg/PointCloud2"]
     assert [c.width for c in clouds] == [99_229, 99_466]
     assert sum(t == "tf2_msgs/msg/TFMessage" for _, t, _, _ in msgs) >= 2
+    # a /tf at a recorded pose carries that row of city_SE3_egovehicle.feather (wxyz -> xyzw)
+    poses = feather.read_table(av2_log / "city_SE3_egovehicle.feather").to_pandas().set_index("timestamp_ns")
+    tfs = [
+        deserialize(raw, t).transforms[0]
+        for topic, t, ts, raw in msgs
+        if topic == "/tf" and ts in poses.index
+    ]
+    assert len(tfs) >= 15
+    tf = tfs[3]
+    row = poses.loc[tf.header.stamp.sec * 10**9 + tf.header.stamp.nanosec]
+    r = tf.transform.rotation
+    np.testing.assert_allclose(
+        [tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z],
+        [row.tx_m, row.ty_m, row.tz_m],
+    )
+    assert abs(abs(np.dot([r.x, r.y, r.z, r.w], [row.qx, row.qy, row.qz, row.qw])) - 1.0) < 1e-12
+    assert (tf.header.frame_id, tf.child_frame_id) == ("map", "base_link")
     assert {topic for topic, *_ in msgs} >= {
         "/argo/lidar/points",
         "/tf",

@@ -136,10 +136,18 @@ def test_replay_topics_counts_stamps_and_latched_tf_static(fixture_log: Path, ro
         ]
         tf = rec.msgs["/tf"][0].transforms[0]
         assert (tf.header.frame_id, tf.child_frame_id) == ("map", "base_link")
+        pose = log.city_SE3_egovehicle(_stamp(rec.msgs["/tf"][0]))
         np.testing.assert_allclose(
-            [tf.transform.translation.x, tf.transform.translation.y],
-            log.city_SE3_egovehicle(_stamp(rec.msgs["/tf"][0])).translation[:2],
+            [tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z],
+            pose.translation,
         )
+        q = [
+            tf.transform.rotation.x,
+            tf.transform.rotation.y,
+            tf.transform.rotation.z,
+            tf.transform.rotation.w,
+        ]
+        assert abs(abs(float(np.dot(q, pose.quat_xyzw))) - 1.0) < 1e-9  # same rotation (q and -q are equal)
         # /tf_static subscribed long after it was published: transient-local delivers it
         static: list[TFMessage] = []
         ros_node.create_subscription(TFMessage, "/tf_static", static.append, TF_STATIC_QOS)

@@ -229,9 +229,18 @@ def static_tf_msg(calibration: LogCalibration, timestamp_ns: int, frames: Frames
     return tf_message(transforms)
 
 
-def pose_tf_msg(city_SE3_egovehicle: SE3, timestamp_ns: int, frames: Frames = Frames()) -> Any:
+def pose_tf_msg(quat_xyzw: Any, translation_m: Any, timestamp_ns: int, frames: Frames = Frames()) -> Any:
+    """``map`` -> ``base_link`` from the ego pose's quaternion (x, y, z, w) and translation."""
     return tf_message(
-        [transform_stamped(city_SE3_egovehicle, frames.map_frame, frames.base_frame, timestamp_ns)]
+        [
+            _t("geometry_msgs/msg/TransformStamped")(
+                header=header(timestamp_ns, frames.map_frame),
+                child_frame_id=frames.base_frame,
+                transform=_t("geometry_msgs/msg/Transform")(
+                    translation=_vec3(translation_m), rotation=_quat(quat_xyzw)
+                ),
+            )
+        ]
     )
 
 
@@ -348,8 +357,8 @@ def frame_to_messages(
         if calib is not None:
             out.append((names.camera_info(ev.sensor), camera_info_msg(calib, ts)))
         return out
-    if ev.kind == POSE and frame.city_SE3_egovehicle is not None:
-        return [(names.tf, pose_tf_msg(frame.city_SE3_egovehicle, ts, frames))]
+    if ev.kind == POSE and frame.pose_quat_xyzw is not None and frame.pose_translation_m is not None:
+        return [(names.tf, pose_tf_msg(frame.pose_quat_xyzw, frame.pose_translation_m, ts, frames))]
     if ev.kind == LABELS and frame.objects is not None:
         fid = frames.map_frame if frame.objects_frame == "map" else frames.base_frame
         return [

@@ -22,7 +22,7 @@ import numpy as np
 
 from argo_common.core.objects import ObjectState
 from argo_common.core.se3 import SE3, wrap_angle
-from argo_common.core.typing import NDArrayInt
+from argo_common.core.typing import NDArrayFloat, NDArrayInt
 from argo_log_player.core.calibration import RING_CAMERAS, STEREO_CAMERAS
 from argo_log_player.core.errors import FrameReadError, LogPlayerError
 from argo_log_player.core.logs import LogReader
@@ -173,9 +173,16 @@ class Frame:
     event: Event
     points: np.ndarray | None = None
     jpeg: bytes | None = None
-    city_SE3_egovehicle: SE3 | None = None
+    pose_quat_xyzw: NDArrayFloat | None = None  # the ego pose (POSE events), as interpolated
+    pose_translation_m: NDArrayFloat | None = None
     objects: list[ObjectState] | None = None
     objects_frame: str = "map"  # "map" after the ego pose was applied, else "base_link"
+
+    @property
+    def city_SE3_egovehicle(self) -> SE3 | None:
+        if self.pose_quat_xyzw is None or self.pose_translation_m is None:
+            return None
+        return SE3.from_quat_xyzw(self.pose_quat_xyzw, self.pose_translation_m)
 
 
 def objects_to_city(objects: list[ObjectState], city_SE3_egovehicle: SE3) -> list[ObjectState]:
@@ -212,7 +219,10 @@ def load_frame(log: LogReader, event: Event) -> Frame:
     elif event.kind == CAMERA:
         frame.jpeg = log.read_camera_jpeg(event.sensor, event.timestamp_ns)
     elif event.kind == POSE:
-        frame.city_SE3_egovehicle = log.city_SE3_egovehicle(event.timestamp_ns)
+        if log.poses is None:
+            raise KeyError(f"{log.path}: log has no poses")
+        q, t = log.poses.interpolate(np.array([event.timestamp_ns]))
+        frame.pose_quat_xyzw, frame.pose_translation_m = q[0], t[0]
     else:
         objects = log.labels(event.timestamp_ns)
         if log.poses is not None:
