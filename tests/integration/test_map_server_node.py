@@ -194,6 +194,9 @@ def test_bad_requests_are_answered_not_fatal(server, ros_node, spin) -> None:
         spin, server, ros_node, FilterPoints, "filter_points", FilterPoints.Request(mode=0, x=[0.0], y=[0.0])
     )
     assert not r.success and "z" in r.message
+    req = FilterPoints.Request(mode=0, x=[0.0], y=[0.0], z=[0.0], ground_threshold_m=-1.0)
+    r = _call(spin, server, ros_node, FilterPoints, "filter_points", req)
+    assert not r.success and "ground_threshold_m" in r.message
     req = ToCurvilinear.Request(centerline_x=[1.0], centerline_y=[1.0], x=[0.0], y=[0.0])
     r = _call(spin, server, ros_node, ToCurvilinear, "to_curvilinear", req)
     assert not r.success and "centerline" in r.message

@@ -251,6 +251,10 @@ class MapServerNode(Node):
             if not city.has_ground_height:
                 raise InvalidQueryError(f"the {city.city_name} map has no ground-height raster")
             thr = float(req.ground_threshold_m) or GROUND_HEIGHT_THRESHOLD_M
+            if not (np.isfinite(thr) and thr > 0):
+                raise InvalidQueryError(
+                    f"ground_threshold_m must be >= 0 (0: default), got {req.ground_threshold_m}"
+                )
             pts = np.column_stack([xy, z])
             h = city.get_ground_height_at_xy(pts) if len(pts) else np.zeros(0)
             valid = finite & np.isfinite(z) & np.isfinite(h)
