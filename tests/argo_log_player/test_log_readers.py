@@ -352,3 +352,26 @@ def test_real_av2_label_velocities(av2_log: Path) -> None:
     np.testing.assert_allclose(
         fast.velocity_mps, (c[t_next] - c[t_prev]) / ((t_next - t_prev) * 1e-9), atol=1e-9
     )
+
+
+def test_rectified_stereo_folders(argoverse_data: Path, tmp_path: Path) -> None:
+    # the AV1 stereo layout: stereo_front_left_rect/stereo_front_left_rect_<ts>.jpg + its calibration
+    stereo = argoverse_data / "av1/argoverse-api-test-data/stereo/rectified_stereo_images_v1.1/test/1"
+    log_dir = tmp_path / "log"
+    log_dir.mkdir()
+    for name in ("stereo_front_left_rect", "stereo_front_right_rect", "vehicle_calibration_stereo_info.json"):
+        (log_dir / name).symlink_to(stereo / name)
+    (log_dir / "city_info.json").write_text('{"city_name": "PIT"}')
+    log = open_log(log_dir)
+    assert set(log.camera_names) == {"stereo_front_left", "stereo_front_right"}
+    cam = log.cameras["stereo_front_left"]
+    assert cam.timestamps_ns.tolist() == [1]
+    jpg = log.read_camera_jpeg("stereo_front_left", 1)
+    assert jpg == (stereo / "stereo_front_left_rect/stereo_front_left_rect_1.jpg").read_bytes()
+    blob = {
+        e["key"]: e["value"]
+        for e in json.loads((stereo / "vehicle_calibration_stereo_info.json").read_text())["camera_data_"]
+    }
+    calib = log.calibration.cameras["stereo_front_left"]
+    assert calib.fx_px == blob["image_raw_stereo_front_left"]["focal_length_x_px_"]
+    assert calib.cy_px == blob["image_raw_stereo_front_left"]["focal_center_y_px_"]

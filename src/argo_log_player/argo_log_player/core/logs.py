@@ -327,17 +327,35 @@ class Av1TrackingLog(LogReader):
             folders = sorted(e.name for e in os.scandir(path) if e.is_dir())
         except OSError:
             folders = []
+        rect_calib = None
+        rect_file = path / "vehicle_calibration_stereo_info.json"
+        if rect_file.is_file():
+            try:
+                rect_calib = load_av1_calibration(rect_file)
+            except CalibrationError as exc:
+                self.warnings.append(f"{exc}; rectified stereo CameraInfo falls back to the raw calibration")
         for cam in ALL_CAMERAS:
-            # Stereo folders may carry a suffix (stereo_front_left_rect); files are <cam>_<ts>.jpg.
+            # Stereo folders may carry a suffix: stereo_front_left_rect/stereo_front_left_rect_<ts>.jpg
+            # holds rectified images, calibrated by vehicle_calibration_stereo_info.json.
             matches = [f for f in folders if f == cam or (cam.startswith("stereo") and f.startswith(cam))]
             if not matches:
                 if cam in self.calibration.cameras:
                     self.warnings.append(f"{path / cam}: missing folder; camera stream {cam} disabled")
                 continue
-            stamps, paths = _scan_timestamped(path / matches[0], cam + "_", "jpg")
+            folder = matches[0]
+            stamps, paths = _scan_timestamped(path / folder, folder + "_", "jpg")
+            if stamps.shape[0] == 0 and folder != cam:
+                stamps, paths = _scan_timestamped(path / folder, cam + "_", "jpg")
             if stamps.shape[0] == 0:
-                self.warnings.append(f"{path / matches[0]}: no {cam}_<timestamp>.jpg images; stream disabled")
+                self.warnings.append(f"{path / folder}: no {folder}_<timestamp>.jpg images; stream disabled")
                 continue
+            if folder.endswith("_rect"):
+                if rect_calib is not None and cam in rect_calib.cameras:
+                    self.calibration.cameras[cam] = rect_calib.cameras[cam]
+                else:
+                    self.warnings.append(
+                        f"{path / folder}: rectified images but no {rect_file.name}; CameraInfo uses the raw calibration"
+                    )
             self.cameras[cam] = CameraStream(cam, stamps, tuple(paths))
             if cam not in self.calibration.cameras:
                 self.warnings.append(f"camera {cam}: no calibration; its CameraInfo is not published")
