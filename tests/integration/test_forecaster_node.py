@@ -180,10 +180,13 @@ def test_clock_jump_back_resets_and_vanished_tracks_drop(argoverse_data: Path, r
         node.destroy_node()
 
 
-def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node) -> None:
-    """No local map: candidate centerlines come from the map server's service, one batched
-    request per tick for every track (here a fake server drawing a line along each track)."""
+@pytest.mark.parametrize("method", ["nn_map_prior_1g", "nn_map_prune"])
+def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node, method: str) -> None:
+    """No local map: candidate centerlines and the driveable-area test come from the map
+    server's services, one batched request per tick for every track (here a fake server drawing
+    a line along each track and calling everything driveable)."""
     requests: list[int] = []
+    filter_sizes: list[int] = []
 
     def candidates(req, resp):
         offs = list(req.traj_offsets) or [0, len(req.x)]
@@ -203,6 +206,7 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node)
         return resp
 
     def filt(req, resp):
+        filter_sizes.append(len(req.x))
         resp.keep = [True] * len(req.x)
         resp.valid = [True] * len(req.x)
         resp.success = True
@@ -212,7 +216,7 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node)
     ros_node.create_service(FilterPoints, "/argo/map_server/filter_points", filt)
     path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
     table = read_forecasting_csv(path)
-    node = make_node(method="nn_map_prior_1g", city_name=table.city_name, train_data=str(train_dir),
+    node = make_node(method=method, city_name=table.city_name, train_data=str(train_dir),
                      service_timeout_s=2.0)  # fmt: skip
     listener = Listener(ros_node)
     spinner = Spinner([node, ros_node])
@@ -221,9 +225,12 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node)
         replay(listener, csv_frames(path)[:20])
         assert wait_for(lambda: any(m.forecasts for m in listener.forecasts), 15.0)
         msg = next(m for m in listener.forecasts if m.forecasts)
-        assert msg.method == "nn_map_prior_1g"
+        assert msg.method == method
         assert requests and max(requests) > 1  # several tracks in one request
         assert all(len(f.trajectories) == 6 for f in msg.forecasts)
+        if method == "nn_map_prune":  # every agent's 48 x 30 candidate points in one request per tick
+            assert max(filter_sizes) >= 2 * 48 * 30
+            assert len(filter_sizes) <= node.n_published + 2
     finally:
         spinner.close()
         node.destroy_node()

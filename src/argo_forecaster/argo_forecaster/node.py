@@ -86,6 +86,7 @@ class ServiceMap:
         self.city_names = [city_name] if city_name else []
         self.default_city = city_name
         self._cache: dict[tuple[float, float], list[np.ndarray]] = {}
+        self._driveable: dict[bytes, np.ndarray] = {}
 
     def _call(self, client: Any, request: Any, timeout_s: float | None = None) -> Any:
         if not client.service_is_ready():
@@ -148,21 +149,47 @@ class ServiceMap:
                 return []
         return self._cache[key][:max_candidates]
 
+    def prefetch_driveable(self, point_sets: list[np.ndarray], city_name: str) -> None:
+        """One FilterPoints request for several (N, 2) point sets; later
+        ``get_raster_layer_points_boolean`` calls with exactly these arrays are answered from it."""
+        self._driveable.clear()
+        if not point_sets:
+            return
+        allp = np.concatenate([np.asarray(p, dtype=np.float64) for p in point_sets])
+        keep = self._filter(
+            allp, "driveable_area", city_name, self.timeout_s * max(1.0, len(point_sets) / 8.0)
+        )
+        if keep is None:
+            return
+        bounds = np.cumsum([0] + [len(p) for p in point_sets])
+        for j, p in enumerate(point_sets):
+            self._driveable[np.asarray(p, dtype=np.float64).tobytes()] = keep[bounds[j] : bounds[j + 1]]
+
     def get_raster_layer_points_boolean(
         self, points: np.ndarray, layer: str, city_name: str | None = None
     ) -> np.ndarray:
         pts = np.asarray(points, dtype=np.float64)
+        if layer == "driveable_area":
+            hit = self._driveable.get(pts.tobytes())
+            if hit is not None and len(hit) == len(pts):
+                return hit
+        keep = self._filter(pts, layer, city_name or self.default_city, None)
+        return np.ones(len(pts), dtype=bool) if keep is None else keep  # unknown: do not prune
+
+    def _filter(
+        self, pts: np.ndarray, layer: str, city_name: str, timeout_s: float | None
+    ) -> np.ndarray | None:
         req = FilterPoints.Request()
-        req.city_name = city_name or self.default_city
+        req.city_name = city_name
         req.mode = (
             FilterPoints.Request.MODE_NON_DRIVEABLE
             if layer == "driveable_area"
             else FilterPoints.Request.MODE_ROI
         )
         req.x, req.y = pts[:, 0].tolist(), pts[:, 1].tolist()
-        resp = self._call(self.filt, req)
+        resp = self._call(self.filt, req, timeout_s)
         if resp is None or len(resp.keep) != len(pts):
-            return np.ones(len(pts), dtype=bool)  # unknown: do not prune
+            return None
         return np.asarray(resp.keep, dtype=bool)
 
 
@@ -289,6 +316,10 @@ class ForecasterNode(Node):
                 for _, sc, _, _, _ in scenes
             ]
             self.service_map.prefetch(trajs, self.city_name, max(self.k, 6))
+            pool = getattr(self.forecaster, "candidate_pool", None)
+            if pool is not None:  # nn_map_prune: one driveable-area request for every agent's pool
+                sets = [pool(sc, self.k)[0].reshape(-1, 2) for _, sc, _, _, _ in scenes]
+                self.service_map.prefetch_driveable(sets, self.city_name)
         out = []
         for tid, scene, z, oid, label in scenes:
             try:

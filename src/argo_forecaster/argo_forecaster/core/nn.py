@@ -97,8 +97,14 @@ class PrunedNearestNeighbourForecaster(NearestNeighbourForecaster):
         self.in_driveable = in_driveable
         self.pool_factor = pool_factor
 
+    def candidate_pool(self, scene: ObservedScene, k: int) -> tuple[NDArrayFloat, NDArrayFloat]:
+        """The (pool, PRED_LEN, 2) forecasts tested against the driveable area, with their
+        distances; ``predict`` asks ``in_driveable`` about exactly ``pool.reshape(-1, 2)`` (so a
+        caller may batch those queries for many agents beforehand)."""
+        return self._neighbours(scene, max(k * self.pool_factor, k))
+
     def predict(self, scene: ObservedScene, k: int) -> Forecast:
-        traj, dist = self._neighbours(scene, max(k * self.pool_factor, k))
+        traj, dist = self.candidate_pool(scene, k)
         n, t = traj.shape[:2]
         ok = np.asarray(self.in_driveable(traj.reshape(n * t, 2), scene.city_name), dtype=bool)
         compliant = ok.reshape(n, t).all(axis=1)
