@@ -77,7 +77,7 @@ class TrackHistories:
             return False  # a late, slightly older frame: ignore it
         cfg = self.config
         xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
-        finite: np.ndarray = np.isfinite(xyz).all(axis=1)
+        finite = np.asarray(np.isfinite(xyz).all(axis=1), dtype=bool)
         for i, tid in enumerate(track_ids):
             if not finite[i]:
                 continue  # a bad detection: skipped, the track keeps its history
