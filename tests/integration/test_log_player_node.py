@@ -321,3 +321,19 @@ def test_corrupt_frames_are_skipped_and_the_replay_goes_on(
         assert int(bad_ply.stem.removeprefix("PC_")) not in stamps
     finally:
         player.destroy_node()
+
+
+def test_numeric_parameters_accept_integers(fixture_log: Path, ros_node, spin) -> None:
+    from argo_log_player.core import LogPlayerError
+
+    player = _player(
+        fixture_log, rate=0, duration_s=1, sensors=["lidar"], publish_clock=False
+    )  # ints, as typed on a CLI
+    try:
+        assert player.replayer.rate == 0.0
+        assert spin(player, player.replayer.finished.is_set, timeout_s=20)
+        assert player.replayer.stats.by_kind == {"lidar": 5}
+    finally:
+        player.destroy_node()
+    with pytest.raises(LogPlayerError, match="rate must be a number"):
+        _player(fixture_log, rate="fast")

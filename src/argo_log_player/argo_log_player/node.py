@@ -13,6 +13,7 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -47,14 +48,23 @@ class LogPlayerNode(Node):
         def param(name: str, default, description: str):
             return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
 
+        def number(name: str, default: float, description: str) -> float:
+            # dynamic typing: `-p rate:=0` (an integer on the command line) must work like 0.0
+            value = self.declare_parameter(
+                name, default, ParameterDescriptor(description=description, dynamic_typing=True)
+            ).value
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise LogPlayerError(f"parameter {name} must be a number, got {value!r}")
+            return float(value)
+
         log_dir = str(
             param("log_dir", "", "AV1 tracking log dir, AV2 sensor log dir or forecasting CSV (required)")
         )
         fmt = str(param("format", "auto", "auto | av1 | av2 | forecasting_csv"))
-        rate = float(param("rate", 1.0, "speed factor vs dataset time; 0 = as fast as possible"))
+        rate = number("rate", 1.0, "speed factor vs dataset time; 0 = as fast as possible")
         loop = bool(param("loop", False, "restart at the beginning after the end (time jumps back)"))
-        start_offset_s = float(param("start_offset_s", 0.0, "skip this many seconds from the log start"))
-        duration_s = float(param("duration_s", 0.0, "replay at most this many seconds (0 = to the end)"))
+        start_offset_s = number("start_offset_s", 0.0, "skip this many seconds from the log start")
+        duration_s = number("duration_s", 0.0, "replay at most this many seconds (0 = to the end)")
         sensors = list(
             param(
                 "sensors",
@@ -154,11 +164,14 @@ class LogPlayerNode(Node):
 
     def _on_done(self) -> None:
         s = self.replayer.stats
-        p50, p99, worst = s.send_error_percentiles_ms()
+        timing = ""
+        if self.replayer.rate > 0:
+            p50, p99, worst = s.send_error_percentiles_ms()
+            timing = f"; send error p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms"
         self.get_logger().info(
             f"replay finished: {s.published} events ({s.by_kind}), {s.skipped} skipped, "
             f"{self.sent_messages} messages ({self.sent_bytes / 1e6:.1f} MB), "
-            f"{s.dataset_s:.2f} s of data in {s.wall_s:.2f} s; send error p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms"
+            f"{s.dataset_s:.2f} s of data in {s.wall_s:.2f} s" + timing
         )
 
     # -- services ----------------------------------------------------------------------------
@@ -191,7 +204,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = LogPlayerNode()
-    except LogPlayerError as exc:
+    except (LogPlayerError, ParameterException) as exc:
         print(f"log_player_node: error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
