@@ -60,7 +60,7 @@ def main() -> None:
     p.add_argument(
         "--methods",
         nargs="+",
-        default=["const_vel", "nn", "nn_map_prune", "nn_map_prior_1g", "nn_map_prior_mg"],
+        default=["const_vel", "nn", "nn_map_prune", "nn_map_prior_1g", "nn_map_prior_mg", "best"],
     )
     args = p.parse_args()
     if args.data is None or args.map is None:
