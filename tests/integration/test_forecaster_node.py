@@ -308,3 +308,40 @@ def test_with_the_real_map_server(argoverse_data: Path, train_dir: Path, ros_nod
         spinner.close()
         server.destroy_node()
         node.destroy_node()
+
+
+def test_fed_by_the_real_log_player_looping(argoverse_data: Path, ros_node) -> None:
+    """log_player_node replays a real CSV (ground truth, looping); the forecaster follows the
+    AGENT and resets its histories when the replay jumps back to the start."""
+    lp = pytest.importorskip("argo_log_player.node")
+    path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
+    table = read_forecasting_csv(path)
+    agent = table.track_id_of("AGENT")
+    agent_ts, agent_xy = table.track(agent)
+    player = lp.LogPlayerNode(parameter_overrides=[
+        Parameter("log_dir", value=str(path)), Parameter("rate", value=2.0), Parameter("loop", value=True),
+        Parameter("publish_clock", value=False),
+    ])  # fmt: skip
+    node = make_node(method="const_vel", k=1, input_topic="/argo/ground_truth/objects")
+    listener = Listener(ros_node)
+    spinner = Spinner([player, node, ros_node])
+    try:
+        assert wait_for(lambda: node.histories.resets >= 1, 20.0), "the loop never reset the histories"
+
+        def agent_forecasts():
+            return [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, f)
+                    for m in list(listener.forecasts) for f in m.forecasts if f.track_id == agent]  # fmt: skip
+
+        assert wait_for(lambda: len(agent_forecasts()) >= 5, 10.0)
+        inside = [(s, f) for s, f in agent_forecasts() if s <= agent_ts[-2]]
+        assert len(inside) >= 3
+        for stamp_s, f in inside[-5:]:
+            start = np.array([f.trajectories[0].path[0].position.x, f.trajectories[0].path[0].position.y])
+            # 0.1 s after the stamp the forecast is within a couple of metres of the agent
+            t = stamp_s + 0.1
+            truth = np.array([np.interp(t, agent_ts, agent_xy[:, 0]), np.interp(t, agent_ts, agent_xy[:, 1])])
+            assert np.linalg.norm(start - truth) < 2.0
+    finally:
+        spinner.close()
+        player.destroy_node()
+        node.destroy_node()
