@@ -154,12 +154,16 @@ def test_ground_removal_keeps_non_ground_returns_of_real_sweep(av2_maps, av2_log
 
 
 def test_driveable_and_non_ground_count_matches_av2_reference(av2_maps, av2_log_dirs) -> None:
-    """av2-api 0.3.6 keeps 10,009 of the 99,229 points (DRIVABLE_AREA mask & ~ground): within 2 %."""
+    """av2-api 0.3.6 keeps 10,009 of the 99,229 points (DRIVABLE_AREA mask & ~ground).
+
+    The driveable raster is rasterised exactly as av2 does; only points within float32 precision
+    (~0.1 mm) of a cell edge may differ, so the count agrees to a handful of points (target: 2 %).
+    """
     _, city = _sweep_city(av2_log_dirs["7fab2350"], 315966265259836000)
     m = av2_maps["7fab2350"]
     da = m.get_raster_layer_points_boolean(city, "driveable_area")
     keep = da & ~m.get_ground_points_boolean(city)
-    assert abs(int(keep.sum()) - 10009) <= 0.02 * 10009
+    assert abs(int(keep.sum()) - 10009) <= 10
     roi = m.get_raster_layer_points_boolean(city, "roi")
     assert roi.sum() > da.sum()
     assert (roi | ~da).all()  # ROI contains the driveable area

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 import numpy.typing as npt
+from PIL import Image, ImageDraw
 
 from argo_common.core.typing import NDArrayBool, NDArrayByte, NDArrayFloat
 
@@ -234,13 +235,18 @@ def rasterize_rings(
     img_h = int((y_max - y_min + 1) * scale)
     img_w = int((x_max - x_min + 1) * scale)
     affine = Sim2(R=np.eye(2), t=np.array([-x_min, -y_min]), s=scale).affine
-    img = np.round(xy @ affine[:, :2].T + affine[:, 2]).astype(np.int32)
+    # s · (city + t) in av2's order of operations: vertices on half cells round the same way
+    img = np.round((xy - np.array([x_min, y_min])) * scale).astype(np.int32)
     off = np.asarray(offsets).tolist()
-    mask = np.zeros((img_h, img_w), dtype=np.uint8)
-    # one call per polygon: a single fillPoly over many contours fills by edge parity, which
-    # would punch holes where polygons overlap
+    # Pillow, one polygon at a time, outline included: exactly av2-api's get_mask_from_polygons
+    # (OpenCV's fillPoly treats edge pixels differently, and a single fillPoly over many
+    # contours fills by edge parity, punching holes where polygons overlap).
+    canvas = Image.new("L", size=(img_w, img_h), color=0)
+    draw = ImageDraw.Draw(canvas)
     for a, b in itertools.pairwise(off):
-        cv2.fillPoly(mask, [img[a:b]], color=1)
+        if b - a >= 2:
+            draw.polygon([tuple(v) for v in img[a:b].tolist()], outline=1, fill=1)
+    mask = np.array(canvas, dtype=np.uint8)
     return mask, affine
 
 
