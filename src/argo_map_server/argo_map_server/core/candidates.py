@@ -7,7 +7,9 @@ contained in others removed, then ranked by how many observed points lie in thei
 and by how well they align with the direction of travel.
 
 Unlike the reference depth-first search, the search here is a breadth-first expansion with a path
-budget per direction and a cap on merged sequences, so dense intersections cannot blow it up.
+budget per direction (beyond it, paths continue along their straightest child), only the pasts
+that cover most of the observed track are merged with the futures, and merged sequences are capped
+per start lane, so dense intersections cannot blow it up.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ class CandidateSearchConfig:
     back_distance_m: float | None = None
     max_paths_front: int = 24
     max_paths_back: int = 6
+    #: past paths kept per start lane (those covering most observed points), each × every future
+    max_pasts_per_lane: int = 2
     max_sequences: int = 96
     #: drop candidates heading against the direction of travel (when any candidate does not)
     require_alignment: bool = True
@@ -148,34 +152,40 @@ def candidate_centerlines(
     if back is None:
         back = cfg.dfs_threshold_back_scale * (n_obs + 4) / 10.0
 
-    seqs: list[list[int]] = []
-    seen: set[tuple[int, ...]] = set()
-    start_of: dict[tuple[int, ...], int] = {}
-    for lane in start_lanes:
-        futures = _expand(city_map, lane, front, cfg.max_paths_front, False)
-        pasts = _expand(city_map, lane, back, cfg.max_paths_back, True)
-        for past in pasts:
-            head = past[::-1]
-            for fut in futures:
-                seq = tuple(head + fut[1:])
-                if seq not in seen:
-                    seen.add(seq)
-                    seqs.append(list(seq))
-                    start_of[seq] = lane
-                if len(seqs) >= cfg.max_sequences:
-                    break
-            if len(seqs) >= cfg.max_sequences:
-                break
-        if len(seqs) >= cfg.max_sequences:
-            break
-    seqs = _remove_contained(seqs)
-    starts = [start_of[tuple(s)] for s in seqs]
-
-    # point-in-polygon score: observed points inside any lane polygon of the sequence
+    # point-in-polygon bookkeeping: observed points (as a bitmask) inside each lane polygon
     pt_idx, lane_hit = city_map.get_lane_ids_containing_points(traj)
     points_of_lane: dict[int, int] = {}
     for p, lid in zip(pt_idx.tolist(), lane_hit.tolist(), strict=True):
         points_of_lane[lid] = points_of_lane.get(lid, 0) | (1 << p)
+
+    def covered(lanes_seq: list[int]) -> int:
+        m = 0
+        for lid in lanes_seq:
+            m |= points_of_lane.get(lid, 0)
+        return m.bit_count()
+
+    seqs: list[list[int]] = []
+    seen: set[tuple[int, ...]] = set()
+    start_of: dict[tuple[int, ...], int] = {}
+    per_lane = max(1, cfg.max_sequences // len(start_lanes))
+    for lane in start_lanes:
+        futures = _expand(city_map, lane, front, cfg.max_paths_front, False)
+        pasts = _expand(city_map, lane, back, cfg.max_paths_back, True)
+        # the past only has to explain the observed track: keep the pasts covering most of it
+        pasts.sort(key=lambda past: (-covered(past), -len(past)))
+        n_lane = 0
+        for past in pasts[: cfg.max_pasts_per_lane]:
+            head = past[::-1]
+            for fut in futures:
+                seq = tuple(head + fut[1:])
+                if seq not in seen and n_lane < per_lane:
+                    seen.add(seq)
+                    seqs.append(list(seq))
+                    start_of[seq] = lane
+                    n_lane += 1
+    seqs = _remove_contained(seqs)
+    starts = [start_of[tuple(s)] for s in seqs]
+
     heading = traj[-1] - traj[0]
     moving = float(np.linalg.norm(heading)) > 1.0
     # alignment of each start lane (the lane the agent is on now) with the direction of travel
@@ -187,10 +197,7 @@ def candidate_centerlines(
         align_of = dict(zip(start_lanes, cos.tolist(), strict=True))
     ranked: list[tuple[int, float, list[int]]] = []
     for lanes_seq, start in zip(seqs, starts, strict=True):
-        m = 0
-        for lid in lanes_seq:
-            m |= points_of_lane.get(lid, 0)
-        ranked.append((m.bit_count(), align_of[start], lanes_seq))
+        ranked.append((covered(lanes_seq), align_of[start], lanes_seq))
     if cfg.require_alignment and moving and any(al > 0 for _, al, _ in ranked):
         ranked = [r for r in ranked if r[1] > 0]
     ranked.sort(key=lambda r: (-r[0], -r[1]))
