@@ -314,11 +314,10 @@ class Replayer(Generic[T]):
         # When looping a log whose prepared items fit in ``loop_cache_bytes``, later passes replay
         # the items of the first pass instead of reading and converting again.
         self._item_size = item_size
-        # SCHED_FIFO priority of the publisher thread (Linux; 0 = normal scheduling). With it the
-        # thread wakes within tens of microseconds even on a loaded machine, so it sleeps until
-        # 0.3 ms before each send instead of spinning the last 1.5 ms.
+        # SCHED_FIFO priority of the publisher thread (Linux; 0 = normal scheduling): it then wakes
+        # within tens of microseconds even on a loaded machine.
         self._priority = int(publisher_priority)
-        self._spin_ns = 1_500_000
+        self._spin_ns = 200_000  # sleep until this long before a send, then busy-wait
         self._cache_budget = int(loop_cache_bytes) if loop and item_size is not None else 0
 
     # -- control -------------------------------------------------------------------------
@@ -446,20 +445,19 @@ class Replayer(Generic[T]):
             remaining = due_ns - self._clock()
             if remaining <= 0:
                 return
-            if remaining > self._spin_ns + 500_000:
+            if remaining > self._spin_ns:
                 with self._cond:
                     if self._paused or self._reanchor:
                         return
                     self._cond.wait((remaining - self._spin_ns) * 1e-9)
-            else:
-                time.sleep(0)
+            # else: busy-wait the last fraction of a millisecond (no yield: a yielding thread can
+            # lose the CPU for a whole time slice on a loaded machine)
 
     def _set_priority(self) -> None:
         if self._priority <= 0:
             return
         try:
             os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, os.sched_param(self._priority))
-            self._spin_ns = 300_000
         except (AttributeError, OSError) as exc:
             if self._on_warning:
                 self._on_warning(
