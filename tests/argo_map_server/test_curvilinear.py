@@ -45,6 +45,8 @@ def test_random_round_trip_and_nan() -> None:
     xy = from_curvilinear(a, o, cl)
     a2, o2 = to_curvilinear(xy, cl)
     np.testing.assert_allclose(from_curvilinear(a2, o2, cl), xy, atol=1e-9)
+    # the form: from_curvilinear(ao, centerline) with ao (N,2)
+    np.testing.assert_allclose(from_curvilinear(np.column_stack([a2, o2]), cl), xy, atol=1e-9)
     a3, o3 = to_curvilinear(np.array([[np.nan, 0.0], [1.0, 1.0]]), cl)
     assert np.isnan(a3[0]) and np.isnan(o3[0]) and np.isfinite(a3[1])
 

@@ -176,6 +176,14 @@ def to_curvilinear(xy: NDArrayFloat, centerline: NDArrayFloat) -> tuple[NDArrayF
     return CurvilinearFrame.from_centerline(centerline).to_curvilinear(xy)
 
 
-def from_curvilinear(a: NDArrayFloat, o: NDArrayFloat, centerline: NDArrayFloat) -> NDArrayFloat:
-    """(a, o) along ``centerline`` → (N,2) city points; inverse of :func:`to_curvilinear`."""
+def from_curvilinear(
+    a: NDArrayFloat, o: NDArrayFloat, centerline: NDArrayFloat | None = None
+) -> NDArrayFloat:
+    """(a, o) along ``centerline`` → (N,2) city points; inverse of :func:`to_curvilinear`.
+
+    Also callable as ``from_curvilinear(ao, centerline)`` with ``ao`` of shape (N,2).
+    """
+    if centerline is None:
+        ao = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+        return CurvilinearFrame.from_centerline(o).from_curvilinear(ao[:, 0], ao[:, 1])
     return CurvilinearFrame.from_centerline(centerline).from_curvilinear(a, o)
