@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Reader
 
+from argo_common.core.classes import to_av1_class
 from argo_common.core.objects import ObjectState
 from argo_common.core.rosbag_types import argo_typestore
 from argo_common.core.se3 import SE3
@@ -91,9 +92,24 @@ def _pose_at(rec: DemoRecord, stamp: int) -> SE3 | None:
     return rec.poses[nearest] if abs(nearest - stamp) < 60_000_000 else None
 
 
-def tracking_metrics(rec: DemoRecord, ranges_m=(30.0, 50.0, 100.0)) -> dict:
+def evaluated_ground_truth(
+    objects: list[ObjectState], classes: frozenset[str], counts_given: bool
+) -> list[ObjectState]:
+    """The ground truth the paper scores: the evaluated classes, and only objects with at least
+    one LiDAR return when the log gives counts (as ``argo-eval-tracking`` does)."""
+    return [
+        o
+        for o in objects
+        if to_av1_class(o.label_class) in classes and (o.num_points >= 1 or not counts_given)
+    ]
+
+
+def tracking_metrics(rec: DemoRecord, ranges_m=(30.0, 50.0, 100.0), classes=("VEHICLE",)) -> dict:
+    """Scored on the sweeps the tracker published (``n_sweeps`` of ``n_sweeps_replayed``)."""
     from argo_tracker.core.evaluation import Frame, evaluate
 
+    wanted = frozenset(to_av1_class(c) for c in classes)
+    counts_given = any(o.num_points > 0 for objs in rec.gt.values() for o in objs)
     frames = []
     for stamp in sorted(rec.tracks):
         if stamp not in rec.gt:
@@ -101,11 +117,17 @@ def tracking_metrics(rec: DemoRecord, ranges_m=(30.0, 50.0, 100.0)) -> dict:
         pose = _pose_at(rec, stamp)
         if pose is None:
             continue
-        frames.append(Frame(stamp, pose.translation[:2], rec.gt[stamp], rec.tracks[stamp]))
+        gt = evaluated_ground_truth(rec.gt[stamp], wanted, counts_given)
+        frames.append(Frame(stamp, pose.translation[:2], gt, rec.tracks[stamp]))
     if not frames:
-        return {"n_sweeps": 0}
+        return {"n_sweeps": 0, "n_sweeps_replayed": len(rec.gt)}
     result = evaluate([frames], ranges_m)
-    out: dict = {"n_sweeps": len(frames), "ranges": {k: v.values for k, v in result.items()}}
+    out: dict = {
+        "n_sweeps": len(frames),
+        "n_sweeps_replayed": len(rec.gt),
+        "classes": sorted(wanted),
+        "ranges": {k: v.values for k, v in result.items()},
+    }
     headline = result["50"] if "50" in result else next(iter(result.values()))
     out["MOTA"] = headline.values["MOTA"]
     out["IDF1"] = headline.values["IDF1"]
@@ -124,13 +146,27 @@ def _gt_tracks(rec: DemoRecord) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     }
 
 
+def _snap(stamps: dict[int, object], stamp: int, tol_ns: int = 5_000_000) -> int | None:
+    """The key of ``stamps`` nearest ``stamp`` within ``tol_ns`` (forecasters may round stamps)."""
+    if stamp in stamps:
+        return stamp
+    if not stamps:
+        return None
+    keys = np.fromiter(stamps.keys(), dtype=np.int64)
+    j = int(np.argmin(np.abs(keys - stamp)))
+    return int(keys[j]) if abs(int(keys[j]) - stamp) <= tol_ns else None
+
+
 def forecasting_metrics(rec: DemoRecord, match_m: float = 2.0) -> dict:
     from argo_forecaster.core.metrics import aggregate, score_forecast
     from argo_forecaster.core.types import Forecast
 
     gt_tracks = _gt_tracks(rec)
     scores: dict[int, list] = {1: [], 6: []}
-    for stamp, _log_ns, forecasts in rec.forecasts:
+    for fstamp, _log_ns, forecasts in rec.forecasts:
+        stamp = _snap(rec.gt, fstamp)
+        if stamp is None:
+            continue
         tracks = {o.track_id: o for o in rec.tracks.get(stamp, [])}
         gt_now = rec.gt.get(stamp, [])
         if not gt_now:
@@ -170,11 +206,11 @@ def forecasting_metrics(rec: DemoRecord, match_m: float = 2.0) -> dict:
 
 
 def latency_ms(rec: DemoRecord) -> dict:
-    lat = [
-        (log_ns - rec.cloud_log_ns[stamp]) / 1e6
-        for stamp, log_ns, _ in rec.forecasts
-        if stamp in rec.cloud_log_ns and log_ns >= rec.cloud_log_ns[stamp]
-    ]
+    lat = []
+    for fstamp, log_ns, _ in rec.forecasts:
+        stamp = _snap(rec.cloud_log_ns, fstamp)
+        if stamp is not None and log_ns >= rec.cloud_log_ns[stamp]:
+            lat.append((log_ns - rec.cloud_log_ns[stamp]) / 1e6)
     if not lat:
         return {"n": 0}
     a = np.asarray(lat)
@@ -241,7 +277,7 @@ def render_bev(rec: DemoRecord, map_path: Path | None, out_png: Path, radius_m: 
     for o in rec.tracks.get(stamp, []):
         box(o, "#d62728", 1.4, o.track_id[:6])
     for fstamp, _log, forecasts in rec.forecasts:
-        if fstamp != stamp:
+        if stamp is None or abs(fstamp - stamp) > 5_000_000:
             continue
         for f in forecasts:
             for tr in f.trajectories:
