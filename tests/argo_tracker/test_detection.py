@@ -52,7 +52,9 @@ def test_car_detected_wall_and_pole_rejected() -> None:
     rng = np.random.default_rng(1)
     car = _car_surface(np.array([12.0, 3.0]), 0.2, rng)
     wall = np.c_[rng.uniform(-20, -8, 800), np.full(800, 6.0), rng.uniform(0.3, 2.5, 800)]  # 12 m long
-    pole = np.c_[rng.normal(0, 0.05, (60, 2)) + np.array([5.0, -6.0]), rng.uniform(0.3, 2.6, 60)]  # 0.1 m wide
+    pole = np.c_[
+        rng.normal(0, 0.05, (60, 2)) + np.array([5.0, -6.0]), rng.uniform(0.3, 2.6, 60)
+    ]  # 0.1 m wide
     pts = np.concatenate([car, wall, pole])
     labels = np.r_[np.zeros(len(car), int), np.ones(800, int), np.full(60, 2)]
     dets = detect_vehicles(pts, labels, np.zeros(len(pts)), DetectionConfig())

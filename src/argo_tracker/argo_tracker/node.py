@@ -125,6 +125,7 @@ class TrackerNode(Node):
                     lambda m, c=cam: self.camera_infos.__setitem__(c, m), SENSOR_QOS, callback_group=self.io_group,
                 )  # fmt: skip
         self.tracker.map = self._make_map()
+        self.tiled_map: TiledMap = self.tracker.map
         self.create_timer(0.005, self._work, callback_group=self.work_group)
         self.create_timer(5.0, self._report, callback_group=self.io_group)
         self.get_logger().info(
@@ -225,9 +226,10 @@ class TrackerNode(Node):
     # --- processing ----------------------------------------------------------------------------
     def _work(self) -> None:
         with self.lock:
-            if not self.queue:
-                return
-            msg = self.queue[0]
+            msg = self.queue[0] if self.queue else None
+        if msg is None:
+            self._prefetch_map()
+            return
         stamp_ns = time_to_ns(msg.header.stamp)
         pose = self.poses.lookup(stamp_ns, int(float(self.p["tf_tolerance_s"]) * 1e9))
         if pose is None:
@@ -277,6 +279,18 @@ class TrackerNode(Node):
             self.debug_pubs["segments"].publish(
                 conv.debug_cloud(xyz[res.nonground_index][seg], res.segment_labels[seg], base, stamp_ns)
             )
+
+    def _prefetch_map(self) -> None:
+        """While idle: fetch the map tile around the latest /tf pose before the sweeps need it."""
+        tmap = self.tiled_map
+        if tmap is None or not len(self.poses):
+            return
+        latest = self.poses.lookup(self.poses.latest_ns)
+        if latest is not None and tmap.needs_tile(latest.translation[:2]):
+            try:
+                tmap.prepare(latest.translation[:2])
+            except MapUnavailableError as exc:
+                self.get_logger().warning(f"map tile: {exc}", throttle_duration_sec=5.0)
 
     def _pop(self, msg: PointCloud2) -> None:
         with self.lock:

@@ -21,6 +21,10 @@ class PoseBuffer:
     def __len__(self) -> int:
         return len(self._ts)
 
+    @property
+    def latest_ns(self) -> int:
+        return self._ts[-1] if self._ts else 0
+
     def clear(self) -> None:
         self._ts.clear()
         self._poses.clear()

@@ -1,0 +1,145 @@
+"""tracker_node with real rclpy on loopback DDS: log_player_node (a process) replays a synthesized
+log, the tracker tracks it (local map, or the map server's services), tracks land on the cars."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float32  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from argo_common.ros.conversions import msg_to_object_state, time_to_ns  # noqa: E402
+from argo_common.ros.qos import RELIABLE_QOS  # noqa: E402
+from argo_msgs.msg import TrackedObjectArray  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def replay_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    synth = pytest.importorskip("argo_synth.core.synth")
+    procedural = pytest.importorskip("argo_synth.core.procedural")
+    root = tmp_path_factory.mktemp("tracker_node")
+    scenario = procedural.procedural_scenario(seed=8, num_sweeps=14, map_dir=root / "map")
+    synth.synthesize(scenario, root / "log", seed=8, overwrite=True)
+    return root / "log", root / "map"
+
+
+def _exe(name: str, module: str) -> list[str]:
+    exe = Path(sys.executable).with_name(name)
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def _start(cmd: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        cmd, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    proc.terminate()
+    try:
+        out, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return out or ""
+
+
+def _spin(nodes, predicate, timeout_s: float) -> bool:
+    """Spin on a MultiThreadedExecutor in a thread (the tracker calls services from its worker)."""
+    executor = MultiThreadedExecutor(num_threads=3)
+    for n in nodes:
+        executor.add_node(n)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+    finally:
+        executor.shutdown()
+        thread.join(timeout=10)
+        for n in nodes:
+            executor.remove_node(n)
+
+
+@pytest.mark.parametrize("map_source", ["local", "map_server"])
+def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
+    from argo_log_player.core import open_log
+    from argo_tracker.node import TrackerNode
+
+    log_dir, map_dir = replay_log
+    procs = []
+    if map_source == "map_server":
+        procs.append(
+            _start(
+                [*_exe("map_server_node", "argo_map_server.node"), "--ros-args", "-p", f"map_path:={map_dir}"]
+            )
+        )
+        params = [Parameter("map_service_timeout_s", value=10.0)]
+    else:
+        params = [Parameter("map_path", value=str(map_dir))]
+    tracker = TrackerNode(parameter_overrides=[*params, Parameter("queue_size", value=3)])
+    got: list[TrackedObjectArray] = []
+    markers: list[MarkerArray] = []
+    step_ms: list[float] = []
+    ros_node.create_subscription(TrackedObjectArray, "/argo/tracker/objects", got.append, RELIABLE_QOS)
+    ros_node.create_subscription(MarkerArray, "/argo/tracker/markers", markers.append, RELIABLE_QOS)
+    ros_node.create_subscription(
+        Float32, "/argo/tracker/step_ms", lambda m: step_ms.append(m.data), RELIABLE_QOS
+    )
+    try:
+        if map_source == "map_server":  # wait for the services before the replay starts
+            assert _spin([tracker, ros_node], lambda: tracker.local_map_cli.service_is_ready(), 30.0)
+        procs.append(
+            _start(
+                [
+                    *_exe("log_player_node", "argo_log_player.node"),
+                    "--ros-args",
+                    "-p",
+                    f"log_dir:={log_dir}",
+                    "-p",
+                    "rate:=0.3",
+                    "-p",
+                    "sensors:=[lidar, poses]",
+                ]
+            )
+        )
+        ok = _spin([tracker, ros_node], lambda: sum(len(m.objects) > 0 for m in got) >= 4, 60.0)
+        assert ok, (
+            f"{len(got)} track messages; tracker saw {tracker.n_received} sweeps, {tracker.n_no_pose} without pose"
+        )
+    finally:
+        logs = [_stop(p) for p in procs]
+        tracker.destroy_node()
+    log = open_log(log_dir)
+    stamps = {int(t) for t in log.lidar_timestamps_ns}
+    assert all(m.header.frame_id == "map" and time_to_ns(m.header.stamp) in stamps for m in got), logs
+    n_near = n_total = 0
+    for m in got:
+        ts = time_to_ns(m.header.stamp)
+        pose = log.city_SE3_egovehicle(ts)
+        gt = [o for o in log.labels(ts) if o.label_class == "VEHICLE" and o.num_points > 0]
+        gt_xy = pose.transform_points(np.array([o.center_m for o in gt]).reshape(-1, 3))[:, :2]
+        for o in map(msg_to_object_state, m.objects):
+            n_total += 1
+            n_near += bool(len(gt_xy)) and float(np.min(np.hypot(*(gt_xy - o.center_m[:2]).T))) <= 2.0
+            assert np.allclose(o.size_m, [4.5, 1.9, 1.6], atol=1e-6)
+    assert n_total >= 4 and n_near / n_total >= 0.9, (n_near, n_total)
+    assert markers and any(mk.type == mk.CUBE for ma in markers for mk in ma.markers)
+    assert step_ms and all(v > 0 for v in step_ms)
