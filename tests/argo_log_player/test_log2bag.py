@@ -160,6 +160,19 @@ def test_failed_conversion_leaves_no_bag(
     result = log2bag.convert(synthetic_av1, out)
     # a frame that cannot be converted is skipped, the rest is written
     assert result.skipped == 1
+
+    # an unexpected error while converting aborts the conversion: no bag
+    def broken(frame, log, names, frames):
+        calls["n"] += 1
+        if calls["n"] == 100:
+            raise RuntimeError("serializer bug")
+        return real(frame, log, names, frames)
+
+    calls["n"] = 0
+    monkeypatch.setattr(log2bag, "frame_to_serialized", broken)
+    with pytest.raises(RuntimeError, match="serializer bug"):
+        log2bag.convert(synthetic_av1, tmp_path / "half")
+    assert not (tmp_path / "half").exists()
     monkeypatch.setattr(log2bag, "frame_to_serialized", real)
 
     class Boom(Exception):

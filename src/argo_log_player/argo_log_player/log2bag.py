@@ -122,6 +122,7 @@ def convert(
             items: queue.Queue[tuple[Event, list[tuple[str, bytes]]] | None] = queue.Queue(maxsize=32)
             stop = threading.Event()
             skipped = 0
+            reader_error: list[BaseException] = []
 
             def read() -> None:
                 nonlocal skipped
@@ -145,6 +146,8 @@ def convert(
                                 break
                             except queue.Full:
                                 continue
+                except BaseException as exc:  # anything unexpected: the bag must not be finished
+                    reader_error.append(exc)
                 finally:
                     while not stop.is_set():
                         try:
@@ -171,6 +174,8 @@ def convert(
                 stop.set()
                 reader.join(5.0)
                 bar.close()
+            if reader_error:
+                raise reader_error[0]
         wall = time.perf_counter() - t0
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
