@@ -142,3 +142,22 @@ def test_engine_loop_restarts_time(av2_log: Path) -> None:
     jumps = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
     assert len(jumps) >= 3 and all(stamps[i] == plan.start_ns for i in jumps)
     assert r.stats.published >= 3 * len(plan)
+
+
+def test_engine_survives_a_conversion_bug(synthetic_av1: Path) -> None:
+    log, plan = _plan(synthetic_av1, ("lidar",))
+    warnings: list[str] = []
+
+    def prepare(frame: Frame) -> Frame:
+        if frame.event.timestamp_ns == int(log.lidar_timestamps_ns[3]):
+            raise TypeError("boom")
+        return frame
+
+    out: list[Event] = []
+    r: Replayer[Frame] = Replayer(
+        log, plan, prepare, lambda e, f: out.append(e), rate=0.0, on_warning=warnings.append
+    )
+    r.start()
+    assert r.wait(10)
+    assert len(out) == 4 and r.stats.skipped == 1
+    assert warnings == [f"skipped lidar frame at {log.lidar_timestamps_ns[3]}: unexpected TypeError: boom"]

@@ -415,9 +415,10 @@ class Replayer(Generic[T]):
                 try:
                     item = self._prepare(load_frame(self.log, event))
                 except (FrameReadError, KeyError, ValueError, OSError) as exc:
-                    self.stats.skipped += 1
-                    if self._on_warning:
-                        self._on_warning(f"skipped {event.kind_name} frame at {event.timestamp_ns}: {exc}")
+                    self._skip(event, str(exc))
+                    continue
+                except Exception as exc:  # a bug in one frame's conversion must not end the replay
+                    self._skip(event, f"unexpected {type(exc).__name__}: {exc}")
                     continue
                 self.stats.prepare_s += time.perf_counter() - t0
                 if cache is not None and self._item_size is not None:
@@ -438,6 +439,11 @@ class Replayer(Generic[T]):
             if not self._put(_LOOP):
                 return
             self._primed.set()
+
+    def _skip(self, event: Event, why: str) -> None:
+        self.stats.skipped += 1
+        if self._on_warning:
+            self._on_warning(f"skipped {event.kind_name} frame at {event.timestamp_ns}: {why}")
 
     def _wait_until(self, due_ns: int) -> None:
         # Coarse sleep, then a short yielding spin: keeps the send error well under a millisecond.
