@@ -74,12 +74,13 @@ def train_learned_forecaster(
     *,
     seed: int = 0,
     progress: bool = False,
+    num_threads: int = 2,
     **hparams: Any,
 ) -> Any:
     """Train ``name`` on ``train_seqs`` (deterministic for a seed); returns the forecaster,
     with ``.fit_result`` (per-epoch losses) attached."""
     forecaster = new_learned_forecaster(name, map_api, **hparams)
-    forecaster.fit_result = forecaster.fit(train_seqs, seed=seed, progress=progress)
+    forecaster.fit_result = forecaster.fit(train_seqs, seed=seed, progress=progress, num_threads=num_threads)
     return forecaster
 
 

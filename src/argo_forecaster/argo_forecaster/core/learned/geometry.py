@@ -84,7 +84,9 @@ def arc_lengths(pts: NDArrayFloat) -> NDArrayFloat:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
 
 
-def to_frenet(xy: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+def to_frenet(
+    xy: NDArrayFloat, pts: NDArrayFloat, cum: NDArrayFloat | None = None
+) -> tuple[NDArrayFloat, NDArrayFloat]:
     """(a, o) of points (N, 2) w.r.t. the polyline (M >= 2, 2): arc length and signed offset.
 
     The nearest point over all segments, with the first and last segments extended to infinity
@@ -107,7 +109,8 @@ def to_frenet(xy: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayFloat, NDArra
     d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=-1)
     j = np.argmin(d2, axis=1)
     rows = np.arange(xy.shape[0])
-    cum = arc_lengths(pts)
+    if cum is None:
+        cum = arc_lengths(pts)
     a = cum[j] + tc[rows, j]
     r = rel[rows, j]
     cross = u[j, 0] * r[:, 1] - u[j, 1] * r[:, 0]
@@ -124,9 +127,13 @@ def from_frenet(a: NDArrayFloat, o: NDArrayFloat, pts: NDArrayFloat) -> NDArrayF
     return pos + o[:, None] * normal
 
 
-def point_and_tangent_at(a: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-    """Positions (N, 2) and unit tangents (N, 2) at arc lengths ``a`` (linear beyond the ends)."""
-    cum = arc_lengths(pts)
+def point_and_tangent_at(
+    a: NDArrayFloat, pts: NDArrayFloat, cum: NDArrayFloat | None = None
+) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """Positions (N, 2) and unit tangents (N, 2) at arc lengths ``a`` (linear beyond the ends);
+    ``cum``: the polyline's :func:`arc_lengths` when already known."""
+    if cum is None:
+        cum = arc_lengths(pts)
     seg = np.diff(pts, axis=0)
     seg_len = np.maximum(np.diff(cum), 1e-9)
     j = np.clip(np.searchsorted(cum, a, side="right") - 1, 0, seg.shape[0] - 1)

@@ -30,6 +30,7 @@ from argo_common.core.typing import NDArrayFloat
 from argo_forecaster.core.features import future_times_s, resample_uniform
 from argo_forecaster.core.learned.errors import MapRequiredError
 from argo_forecaster.core.learned.geometry import (
+    arc_lengths,
     from_frame,
     heading_from_history,
     point_and_tangent_at,
@@ -53,14 +54,18 @@ class LaneAnchorHParams:
     accelerations_mps2: tuple[float, ...] = (-3.0, -1.2, 0.0, 0.8, 2.0)
     lateral_decay_s: float = 2.0
     n_neighbours: int = 8
-    hidden: int = 128
-    epochs: int = 30
+    hidden: int = 96
+    dropout: float = 0.1
+    epochs: int = 15
     batch_size: int = 128
     lr: float = 2e-3
     weight_decay: float = 1e-4
     reg_weight: float = 1.0
     nms_distance_m: float = 1.5
-    augment_mirror: bool = True
+    #: training target: the proposal whose refined trajectory ("prediction", winner-takes-all)
+    #: or whose anchor ("anchor", MultiPath) is closest to the ground truth
+    assign: str = "prediction"
+    augment_mirror: bool = False
 
     def __post_init__(self) -> None:
         self.accelerations_mps2 = tuple(float(a) for a in self.accelerations_mps2)
@@ -191,24 +196,26 @@ def scene_features(
     tangents[..., 0] = 1.0
     anchor_feat = np.zeros((L, M, ANCHOR_DIM))
     acc = np.asarray(hp.accelerations_mps2)
+    n_s = LANE_SAMPLES_M.shape[0]
     for slot, line in zip(slots, all_lines):
-        a, o = to_frenet(obs_l, line)
+        cum = arc_lengths(line)
+        a, o = to_frenet(obs_l, line, cum)
         a_last, o_last = a[-1], o[-1]
         v0 = _along_speed(a, t_rel)
-        shape_xy, _ = point_and_tangent_at(a_last + LANE_SAMPLES_M, line)
+        # speed profiles: constant acceleration, speed floored at 0
+        t_stop = np.where(acc < 0, v0 / np.maximum(-acc, 1e-6), np.inf)  # (M,)
+        te = np.minimum(tau[None, :], t_stop[:, None])  # (M, T)
+        s = v0 * te + 0.5 * acc[:, None] * te**2
+        query = np.concatenate([a_last + LANE_SAMPLES_M, (a_last + s).reshape(-1)])
+        pos, tan = point_and_tangent_at(query, line, cum)
+        shape_xy, pos, tan = pos[:n_s], pos[n_s:], tan[n_s:]
+        off = np.tile(o_last * np.exp(-tau / hp.lateral_decay_s), M)
+        pos = pos + off[:, None] * np.stack([-tan[:, 1], tan[:, 0]], axis=1)
         lane_feat[slot, : 2 * OBS_LEN] = np.concatenate([(a - a_last) / POS_SCALE_M, o / 2.0])
         lane_feat[slot, 2 * OBS_LEN : -2] = (shape_xy / POS_SCALE_M).reshape(-1)
         lane_feat[slot, -2] = float(slot >= hp.n_candidates)
         lane_feat[slot, -1] = (slot if slot < hp.n_candidates else 0) / max(hp.n_candidates, 1)
         lane_mask[slot] = True
-        # speed profiles: constant acceleration, speed floored at 0
-        t_stop = np.where(acc < 0, v0 / np.maximum(-acc, 1e-6), np.inf)  # (M,)
-        te = np.minimum(tau[None, :], t_stop[:, None])  # (M, T)
-        s = v0 * te + 0.5 * acc[:, None] * te**2
-        off = o_last * np.exp(-tau / hp.lateral_decay_s)
-        pos, tan = point_and_tangent_at((a_last + s).reshape(-1), line)
-        normal = np.stack([-tan[:, 1], tan[:, 0]], axis=1)
-        pos = pos + np.tile(off, M)[:, None] * normal
         anchors[slot] = pos.reshape(M, PRED_LEN, 2)
         tangents[slot] = tan.reshape(M, PRED_LEN, 2)
         anchor_feat[slot, :, 0] = acc / 3.0
@@ -254,7 +261,9 @@ class LaneAnchorNet(nn.Module):
         self.nbr_enc = _mlp(NBR_DIM + 2 * HIST_DIM, h // 2, h // 2)
         self.lane_enc = _mlp(LANE_DIM, h, h)
         self.profile_emb = nn.Embedding(hp.n_profiles, 16)
-        self.head = _mlp(h + h // 2 + 2 * h + ANCHOR_DIM + 16, 2 * h, h, 1 + 2 * PRED_LEN)
+        self.fuse = _mlp(h + h // 2 + 2 * h, 2 * h, h)
+        self.head = _mlp(h + ANCHOR_DIM + 16, h, 1 + 2 * PRED_LEN)
+        self.dropout = nn.Dropout(hp.dropout)
 
     def forward(self, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """(logits (B, L*M) with invalid lanes at -inf, refined trajectories (B, L*M, T, 2))."""
@@ -268,18 +277,20 @@ class LaneAnchorNet(nn.Module):
         nb = torch.where(b["nbr_mask"].any(dim=1, keepdim=True), nb, torch.zeros_like(nb))
         lane = self.lane_enc(b["lane_feat"])  # (B, L, h)
         ctx = torch.where(b["lane_mask"][..., None], lane, torch.full_like(lane, -1e4)).amax(dim=1)
+        fused = self.fuse(
+            torch.cat(
+                [
+                    agent[:, None].expand(-1, L, -1),
+                    nb[:, None].expand(-1, L, -1),
+                    lane,
+                    ctx[:, None].expand(-1, L, -1),
+                ],
+                dim=-1,
+            )
+        )  # (B, L, h)
+        fused = self.dropout(torch.relu(fused))
         prof = self.profile_emb.weight[None, None].expand(bsz, L, -1, -1)  # (B, L, M, 16)
-        feats = torch.cat(
-            [
-                agent[:, None, None].expand(-1, L, M, -1),
-                nb[:, None, None].expand(-1, L, M, -1),
-                lane[:, :, None].expand(-1, -1, M, -1),
-                ctx[:, None, None].expand(-1, L, M, -1),
-                b["anchor_feat"],
-                prof,
-            ],
-            dim=-1,
-        )
+        feats = torch.cat([fused[:, :, None].expand(-1, -1, M, -1), b["anchor_feat"], prof], dim=-1)
         out = self.head(feats)  # (B, L, M, 1 + 2T)
         logits = out[..., 0].reshape(bsz, L * M)
         valid = b["lane_mask"][:, :, None].expand(-1, -1, M).reshape(bsz, L * M)
@@ -291,9 +302,9 @@ class LaneAnchorNet(nn.Module):
         return logits, traj.reshape(bsz, L * M, PRED_LEN, 2)
 
 
-def _target_index(anchors: torch.Tensor, valid: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
-    """(B,) the proposal whose anchor is closest to the ground truth (mean + final error)."""
-    err = torch.linalg.norm(anchors - gt[:, None], dim=-1)  # (B, P, T)
+def _target_index(traj: torch.Tensor, valid: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    """(B,) the proposal (B, P, T, 2) closest to the ground truth (mean + final error)."""
+    err = torch.linalg.norm(traj.detach() - gt[:, None], dim=-1)  # (B, P, T)
     cost = err.mean(dim=-1) + err[..., -1]
     cost = torch.where(valid, cost, torch.full_like(cost, 1e9))
     return cost.argmin(dim=1)
@@ -360,12 +371,14 @@ class LaneAnchorForecaster:
         tensors["gt"] = torch.as_tensor(np.stack(gts), dtype=torch.float32)
         return tensors
 
-    def fit(self, seqs: list[Sequence], seed: int = 0, progress: bool = False) -> FitResult:
+    def fit(
+        self, seqs: list[Sequence], seed: int = 0, progress: bool = False, num_threads: int = 2
+    ) -> FitResult:
         tensors = self.training_tensors(seqs, progress)
-        return self.fit_tensors(tensors, seed, progress)
+        return self.fit_tensors(tensors, seed, progress, num_threads)
 
     def fit_tensors(
-        self, tensors: dict[str, torch.Tensor], seed: int = 0, progress: bool = False
+        self, tensors: dict[str, torch.Tensor], seed: int = 0, progress: bool = False, num_threads: int = 2
     ) -> FitResult:
         torch.manual_seed(seed)
         self.net = LaneAnchorNet(self.hparams)
@@ -376,13 +389,16 @@ class LaneAnchorForecaster:
             logits, traj = net(b)
             bsz = logits.shape[0]
             valid = b["lane_mask"][:, :, None].expand(-1, -1, M).reshape(bsz, L * M)
-            target = _target_index(b["anchors"].reshape(bsz, L * M, PRED_LEN, 2), valid, b["gt"])
+            ref = traj if hp.assign == "prediction" else b["anchors"].reshape(bsz, L * M, PRED_LEN, 2)
+            target = _target_index(ref, valid, b["gt"])
             cls = nn.functional.cross_entropy(logits, target)
             chosen = traj[torch.arange(bsz), target]
             reg = nn.functional.smooth_l1_loss(chosen, b["gt"], beta=1.0)
             return cls + hp.reg_weight * reg
 
-        cfg = FitConfig(hp.epochs, hp.batch_size, hp.lr, weight_decay=hp.weight_decay, seed=seed)
+        cfg = FitConfig(
+            hp.epochs, hp.batch_size, hp.lr, weight_decay=hp.weight_decay, seed=seed, num_threads=num_threads
+        )
         return fit(self.net, loss_fn, tensors, cfg, progress=progress, desc="best")
 
     # inference --------------------------------------------------------------------------------

@@ -77,14 +77,17 @@ class Standardizer:
 
     @classmethod
     def fit(cls, x: NDArrayFloat, y: NDArrayFloat) -> Standardizer:
+        """Coordinates (the first ``y.shape[-1]`` input dims and the outputs) share one isotropic
+        scale, so a near-constant coordinate (e.g. the lateral offset) does not turn its noise
+        into half the loss; the other input features are standardised per dimension."""
+        d = y.shape[-1]
         fx = x.reshape(-1, x.shape[-1])
-        fy = np.concatenate([x[..., : y.shape[-1]].reshape(-1, y.shape[-1]), y.reshape(-1, y.shape[-1])])
-        return cls(
-            fx.mean(0).tolist(),
-            np.maximum(fx.std(0), 1e-3).tolist(),
-            fy.mean(0).tolist(),
-            np.maximum(fy.std(0), 1e-3).tolist(),
-        )
+        fy = np.concatenate([x[..., :d].reshape(-1, d), y.reshape(-1, d)])
+        in_mean, in_std = fx.mean(0), np.maximum(fx.std(0), 1e-3)
+        out_mean = fy.mean(0)
+        scale = max(float(np.sqrt(np.mean((fy - out_mean) ** 2))), 1e-3)
+        in_mean[:d], in_std[:d] = out_mean, scale
+        return cls(in_mean.tolist(), in_std.tolist(), out_mean.tolist(), [scale] * d)
 
     def inputs(self, x: NDArrayFloat) -> NDArrayFloat:
         return (x - np.asarray(self.in_mean)) / np.asarray(self.in_std)
@@ -157,11 +160,15 @@ class _LstmBase:
         y = to_frame(np.stack([s.gt_future_xy for s in seqs]), origin, angle)
         return x, y
 
-    def fit(self, seqs: list[Sequence], seed: int = 0, progress: bool = False) -> FitResult:
+    def fit(
+        self, seqs: list[Sequence], seed: int = 0, progress: bool = False, num_threads: int = 2
+    ) -> FitResult:
         x, y = self.training_arrays(seqs)
-        return self._fit_arrays(x, y, seed, progress)
+        return self._fit_arrays(x, y, seed, progress, num_threads)
 
-    def _fit_arrays(self, x: NDArrayFloat, y: NDArrayFloat, seed: int, progress: bool) -> FitResult:
+    def _fit_arrays(
+        self, x: NDArrayFloat, y: NDArrayFloat, seed: int, progress: bool, num_threads: int = 2
+    ) -> FitResult:
         torch.manual_seed(seed)
         in_size = x.shape[-1]
         self.net = EncoderDecoderLSTM(
@@ -177,7 +184,9 @@ class _LstmBase:
         def loss_fn(net: nn.Module, b: dict[str, torch.Tensor]) -> torch.Tensor:
             return torch.mean((net(b["x"], b["start"]) - b["y"]) ** 2)
 
-        cfg = FitConfig(self.hparams.epochs, self.hparams.batch_size, self.hparams.lr, seed=seed)
+        cfg = FitConfig(
+            self.hparams.epochs, self.hparams.batch_size, self.hparams.lr, seed=seed, num_threads=num_threads
+        )
         return fit(self.net, loss_fn, tensors, cfg, progress=progress, desc=self.name)
 
     def predict_batch(self, scenes: list[ObservedScene], k: int) -> list[Forecast]:

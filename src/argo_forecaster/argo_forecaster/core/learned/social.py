@@ -28,23 +28,25 @@ TIME_MATCH_TOLERANCE_S = 0.05
 def align_others(scene: ObservedScene, tolerance_s: float = TIME_MATCH_TOLERANCE_S) -> NDArrayFloat:
     """(N_others, T_obs, 2) positions of the other tracks at the agent's observed timestamps.
 
-    A track's row is matched to an agent timestamp when within ``tolerance_s`` (CSV rows share
-    frame timestamps exactly; live tracks may not); unmatched entries are NaN.
+    A row is matched to the nearest agent timestamp when within ``tolerance_s`` (CSV rows share
+    frame timestamps exactly; live tracks may not); unmatched entries are NaN. Vectorised over
+    all rows of all tracks at once.
     """
     t_agent = scene.agent.timestamps_s
     n_t = t_agent.shape[0]
     out = np.full((len(scene.others), n_t, 2), np.nan)
-    for i, tr in enumerate(scene.others):
-        if tr.timestamps_s.shape[0] == 0:
-            continue
-        j = np.clip(np.searchsorted(tr.timestamps_s, t_agent), 1, max(tr.timestamps_s.shape[0] - 1, 1))
-        j0 = np.clip(j - 1, 0, tr.timestamps_s.shape[0] - 1)
-        j1 = np.clip(j, 0, tr.timestamps_s.shape[0] - 1)
-        pick = np.where(
-            np.abs(tr.timestamps_s[j0] - t_agent) <= np.abs(tr.timestamps_s[j1] - t_agent), j0, j1
-        )
-        ok = np.abs(tr.timestamps_s[pick] - t_agent) <= tolerance_s
-        out[i, ok] = tr.xy[pick[ok]]
+    if not scene.others or n_t == 0:
+        return out
+    lengths = np.array([tr.timestamps_s.shape[0] for tr in scene.others])
+    ts = np.concatenate([tr.timestamps_s for tr in scene.others])
+    xy = np.concatenate([tr.xy for tr in scene.others])
+    track = np.repeat(np.arange(len(scene.others)), lengths)
+    j = np.clip(np.searchsorted(t_agent, ts), 1, max(n_t - 1, 1))
+    j0 = np.clip(j - 1, 0, n_t - 1)
+    j1 = np.clip(j, 0, n_t - 1)
+    pick = np.where(np.abs(t_agent[j0] - ts) <= np.abs(t_agent[j1] - ts), j0, j1)
+    ok = np.abs(t_agent[pick] - ts) <= tolerance_s
+    out[track[ok], pick[ok]] = xy[ok]
     return out
 
 

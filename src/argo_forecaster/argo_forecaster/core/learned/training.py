@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -55,16 +56,23 @@ def fit(
     progress: bool = False,
     desc: str = "training",
 ) -> FitResult:
-    """Adam + cosine schedule over shuffled mini-batches of ``tensors`` (all first-dim aligned)."""
+    """AdamW, warm-up + cosine schedule, over shuffled mini-batches of ``tensors`` (all first-dim aligned)."""
     gen = make_deterministic(cfg.seed, cfg.num_threads)
     n = next(iter(tensors.values())).shape[0]
     if n == 0:
         raise ValueError("no training samples")
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = (n + cfg.batch_size - 1) // cfg.batch_size
-    sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, max_lr=cfg.lr, total_steps=max(cfg.epochs * steps_per_epoch, 1), pct_start=0.1
-    )
+    total_steps = max(cfg.epochs * steps_per_epoch, 1)
+    warmup = max(total_steps // 20, 1)
+
+    def lr_factor(step: int) -> float:  # linear warm-up, then cosine decay to 1 %
+        if step < warmup:
+            return (step + 1) / warmup
+        progress_frac = (step - warmup) / max(total_steps - warmup, 1)
+        return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * min(progress_frac, 1.0)))
+
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_factor)
     bar = None
     if progress:
         from tqdm import tqdm
