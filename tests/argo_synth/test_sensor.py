@@ -85,7 +85,8 @@ def test_box_behind_another_is_occluded() -> None:
     assert alone.box_counts[0] > 100
 
 
-def test_nearest_box_wins_for_every_ray() -> None:
+@pytest.mark.parametrize("tilted", [False, True], ids=["yaw-only", "roll-pitch"])
+def test_nearest_box_wins_for_every_ray(tilted: bool) -> None:
     rays = RayBundle.build(EXACT)
     rng = np.random.default_rng(3)
     n = 40
@@ -94,6 +95,12 @@ def test_nearest_box_wins_for_every_ray() -> None:
     boxes = Cuboids.from_yaw(
         centers, rng.uniform(-np.pi, np.pi, len(centers)), rng.uniform(0.5, 4.0, (len(centers), 3))
     )
+    if tilted:  # the egovehicle on a slope sees every box rolled and pitched
+        from scipy.spatial.transform import Rotation
+
+        tilt = Rotation.from_euler("xy", [0.06, -0.04]).as_matrix()
+        boxes = boxes.transformed(tilt, np.zeros(3))
+        assert not np.allclose(boxes.rotations[:, 2, 2], 1.0)
     hits = cast_boxes(rays, boxes, 1.0, 200.0, block_pairs=997)  # small blocks: many cross-block cases
     # Brute force on a subset of rays: every box, nearest entry.
     sel = rng.choice(rays.num_rays, 3000, replace=False)

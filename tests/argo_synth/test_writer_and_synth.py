@@ -147,7 +147,14 @@ def test_only_seen_objects_in_the_roi_are_labelled(tmp_path: Path) -> None:
         Cuboids.from_yaw(np.c_[xy, z], np.zeros(4), size),
     )
     cfg = SynthConfig(
-        sensor=SensorConfig(dropout_base=0.0, dropout_far=0.0), clutter=ClutterConfig(0.0, 0.0, 0.0, 0.0, 0)
+        sensor=SensorConfig(dropout_base=0.0, dropout_far=0.0),
+        clutter=ClutterConfig(
+            buildings_per_km2=0.0,
+            poles_per_km2=0.0,
+            parked_boxes_per_km2=0.0,
+            trees_per_km2=0.0,
+            on_road_obstacles=0,
+        ),
     )
     seen = {}
 
@@ -192,7 +199,7 @@ def test_label_rotation_is_the_cuboid_rotation_in_the_ego_frame(tmp_path: Path) 
 
 
 def test_clutter_stays_off_the_road_and_clear_of_objects() -> None:
-    from argo_synth.core.clutter import KIND_BUILDING, KIND_OBSTACLE, KIND_POLE, generate_clutter
+    from argo_synth.core.clutter import KIND_BUILDING, KIND_OBSTACLE, KIND_POLE, KIND_TREE, generate_clutter
 
     view = straight_road_map()
     ego = np.stack([np.linspace(-50, 50, 101), np.zeros(101)], axis=1)
@@ -217,4 +224,12 @@ def test_clutter_stays_off_the_road_and_clear_of_objects() -> None:
     poles = c[cl.kind == KIND_POLE]
     assert np.all((np.abs(poles[:, 1]) > 7.0) & (np.abs(poles[:, 1]) <= 12.0))  # the 5 m ROI band
     bottoms = c[:, 2] - 0.5 * cl.boxes.sizes_m[:, 2]
-    assert np.all(bottoms <= slope_height(c[:, :2]) + 1e-9)  # no gap under any box
+    tops = c[:, 2] + 0.5 * cl.boxes.sizes_m[:, 2]
+    crown = (cl.kind == KIND_TREE) & (cl.boxes.sizes_m[:, 0] >= 2.5)
+    trunk = (cl.kind == KIND_TREE) & ~crown
+    assert crown.sum() > 5 and crown.sum() <= trunk.sum()
+    assert np.all(bottoms[~crown] <= slope_height(c[~crown, :2]) + 1e-9)  # no gap under a standing box
+    # Every crown sits on a trunk's top at the same place.
+    for i in np.flatnonzero(crown):
+        j = np.flatnonzero(trunk & np.all(np.isclose(c[:, :2], c[i, :2]), axis=1))
+        assert j.size == 1 and tops[j[0]] >= bottoms[i] > slope_height(c[i : i + 1, :2])[0] + 1.5

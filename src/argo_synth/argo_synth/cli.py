@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--obstacles", type=int, default=4, help="static on-road obstacles (labelled ON_ROAD_OBSTACLE)"
     )
-    p.add_argument("--no-clutter", action="store_true", help="no buildings, poles or parked boxes")
+    p.add_argument("--no-clutter", action="store_true", help="no buildings, poles, trees or parked boxes")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
@@ -79,6 +79,7 @@ def _config(args: argparse.Namespace) -> SynthConfig:
             buildings_per_km2=0.0,
             poles_per_km2=0.0,
             parked_boxes_per_km2=0.0,
+            trees_per_km2=0.0,
             on_road_obstacles=args.obstacles,
         )
     if args.calibration is not None:

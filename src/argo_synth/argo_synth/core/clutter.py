@@ -1,10 +1,12 @@
-"""Seeded static clutter: buildings and parked boxes off the road, poles by the kerb, cones on it.
+"""Seeded static clutter: buildings and parked boxes off the road, poles and trees by the kerb,
+cones on it.
 
-Buildings and parked boxes stay outside the driveable area (corners, edge midpoints and centre are
-checked), buildings also keep their centre outside the region of interest (5 m about the
-driveable area); poles stand in the ROI band between the driveable edge and 5 m off it (so the ROI
-filter keeps them and a detector must reject them); a few cones and barrels stand on the road,
-away from the ego path, and are labelled ``ON_ROAD_OBSTACLE``. Buildings run along the nearest lane.
+Nothing but the cones touches the driveable area (corners, edge midpoints and centre of each
+footprint, grown by a margin, are checked). Buildings keep 2 m off the driveable area (a
+sidewalk), street frontage first, and run along the nearest lane; poles and street trees (trunk +
+crown) stand in the ROI band, between the driveable edge and 5 m off it, so the ROI filter keeps
+them and a detector must reject them; a few cones and barrels stand on the road, away from the ego
+path, and are labelled ``ON_ROAD_OBSTACLE``.
 Nothing is placed over the ego path or over any position the scenario's objects occupy.
 """
 
@@ -20,15 +22,16 @@ from argo_common.core.typing import NDArrayBool, NDArrayFloat
 from argo_synth.core.mapview import SceneMap
 from argo_synth.core.raycast import Cuboids
 
-KIND_BUILDING, KIND_POLE, KIND_PARKED_BOX, KIND_OBSTACLE = 0, 1, 2, 3
+KIND_BUILDING, KIND_POLE, KIND_PARKED_BOX, KIND_OBSTACLE, KIND_TREE = 0, 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
 class ClutterConfig:
     radius_m: float = 150.0  # around the ego path
-    buildings_per_km2: float = 2500.0
+    buildings_per_km2: float = 4000.0
     poles_per_km2: float = 1500.0
     parked_boxes_per_km2: float = 500.0
+    trees_per_km2: float = 1200.0
     on_road_obstacles: int = 4
     max_items: int = 1500
 
@@ -55,6 +58,12 @@ def _footprint_samples(xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat) ->
     ly = sy[None, :] * lw[:, 1:2]
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     return np.stack([xy[:, 0:1] + c * lx - s * ly, xy[:, 1:2] + s * lx + c * ly], axis=-1)
+
+
+def _reflectivity(rng: np.random.Generator, median_sigma: tuple[float, float], n: int) -> NDArrayFloat:
+    """Log-normal base reflectivity (median, sigma of the log), clipped to the intensity scale."""
+    median, sigma = median_sigma
+    return np.clip(median * np.exp(sigma * rng.standard_normal(n)), 2.0, 220.0)
 
 
 def _clear_of(
@@ -103,38 +112,66 @@ def generate_clutter(
     def sample(n: int) -> NDArrayFloat:
         return lo + rng.random((n, 2)) * (hi - lo)
 
-    parts: list[tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat, int, NDArrayFloat]] = []
+    parts: list[tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat, int, NDArrayFloat, NDArrayFloat]] = []
+
+    def off_road(xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat, margin_m: float) -> NDArrayBool:
+        """Footprint grown by ``margin_m`` entirely outside the driveable area."""
+        fp = _footprint_samples(xy, yaw, lw + 2.0 * margin_m)
+        drv = scene_map.driveable(fp.reshape(-1, 2)).reshape(xy.shape[0], -1)
+        return np.asarray(~drv.any(axis=1), dtype=bool)
 
     def place(
         kind: int,
         n: int,
         lwh_lo: tuple[float, float, float],
         lwh_hi: tuple[float, float, float],
-        refl: tuple[float, float],
-    ) -> None:
+        refl: tuple[float, float],  # log-normal (median, sigma)
+    ) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
         if n <= 0:
-            return
-        cand = 6 * n
+            return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 3))
+        cand = 8 * n
         xy = sample(cand)
         lwh = np.asarray(lwh_lo) + rng.random((cand, 3)) * (np.asarray(lwh_hi) - np.asarray(lwh_lo))
         dirs, conf = scene_map.lane_direction(xy)
         yaw = np.where(conf > 0.05, np.arctan2(dirs[:, 1], dirs[:, 0]), rng.uniform(-np.pi, np.pi, cand))
-        if kind == KIND_POLE:
-            ok = scene_map.roi(xy) & ~scene_map.driveable(xy)
+        order = np.arange(cand)
+        if kind in (KIND_POLE, KIND_TREE):
+            ok = scene_map.roi(xy) & off_road(xy, yaw, lwh[:, :2], 0.3)
+        elif kind == KIND_BUILDING:
+            # At least 2 m off the driveable area (a sidewalk); street frontage (within 12 m) first.
+            ok = off_road(xy, yaw, lwh[:, :2], 2.0)
+            front = ~off_road(xy, yaw, lwh[:, :2], 12.0)
+            order = np.concatenate([np.flatnonzero(front), np.flatnonzero(~front)])
         else:
-            fp = _footprint_samples(xy, yaw, lwh[:, :2])
-            drv = scene_map.driveable(fp.reshape(-1, 2)).reshape(cand, -1)
-            ok = np.asarray(~drv.any(axis=1), dtype=bool)
-            if kind == KIND_BUILDING:
-                ok &= ~scene_map.roi(xy)
-        cand_idx = np.flatnonzero(ok)[: 2 * n]
+            ok = off_road(xy, yaw, lwh[:, :2], 0.5)
+        cand_idx = order[ok[order]][: 2 * n]
         cand_idx = cand_idx[_clear_of(xy[cand_idx], yaw[cand_idx], lwh[cand_idx, :2], tree, 1.5)]
         idx = cand_idx[:n]
-        parts.append((xy[idx], yaw[idx], lwh[idx], kind, rng.uniform(*refl, idx.size)))
+        parts.append(
+            (xy[idx], yaw[idx], lwh[idx], kind, _reflectivity(rng, refl, idx.size), np.zeros(idx.size))
+        )
+        return xy[idx], yaw[idx], lwh[idx]
 
-    place(KIND_BUILDING, int(cfg.buildings_per_km2 * area_km2), (8, 6, 5), (30, 16, 18), (20, 70))
-    place(KIND_POLE, int(cfg.poles_per_km2 * area_km2), (0.25, 0.25, 3), (0.4, 0.4, 9), (40, 100))
-    place(KIND_PARKED_BOX, int(cfg.parked_boxes_per_km2 * area_km2), (2, 1.5, 1.2), (6, 2.5, 3), (15, 60))
+    place(KIND_BUILDING, int(cfg.buildings_per_km2 * area_km2), (8, 6, 5), (30, 16, 18), (22.0, 0.8))
+    place(KIND_POLE, int(cfg.poles_per_km2 * area_km2), (0.25, 0.25, 3), (0.4, 0.4, 9), (40.0, 0.6))
+    place(KIND_PARKED_BOX, int(cfg.parked_boxes_per_km2 * area_km2), (2, 1.5, 1.2), (6, 2.5, 3), (22.0, 0.7))
+    # Street trees: a trunk (placed like a pole) and a crown box lifted to the trunk's top.
+    t_xy, t_yaw, t_lwh = place(
+        KIND_TREE, int(cfg.trees_per_km2 * area_km2), (0.3, 0.3, 2.2), (0.45, 0.45, 3.5), (10, 30)
+    )
+    if t_xy.shape[0]:
+        crown = np.c_[rng.uniform(2.5, 5.0, (t_xy.shape[0], 2)), rng.uniform(2.0, 4.0, t_xy.shape[0])]
+        keep = off_road(t_xy, t_yaw, crown[:, :2], 0.0)
+        parts.append(
+            (
+                t_xy[keep],
+                t_yaw[keep],
+                crown[keep],
+                KIND_TREE,
+                rng.uniform(8, 25, int(keep.sum())),
+                t_lwh[keep, 2] - 0.2,
+            )
+        )
     n_obs = cfg.on_road_obstacles
     if n_obs > 0:
         # On the road, 3–40 m off the ego path, not where the ego drives.
@@ -151,6 +188,7 @@ def generate_clutter(
                 lwh,
                 KIND_OBSTACLE,
                 rng.uniform(60, 140, idx.size),
+                np.zeros(idx.size),
             )
         )
     xy = np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, 2))
@@ -158,21 +196,15 @@ def generate_clutter(
     lwh = np.concatenate([p[2] for p in parts]) if parts else np.ones((0, 3))
     kind = np.concatenate([np.full(p[0].shape[0], p[3]) for p in parts]) if parts else np.zeros(0, int)
     refl = np.concatenate([p[4] for p in parts]) if parts else np.zeros(0)
-    xy, yaw, lwh, kind, refl = (
-        xy[: cfg.max_items],
-        yaw[: cfg.max_items],
-        lwh[: cfg.max_items],
-        kind[: cfg.max_items],
-        refl[: cfg.max_items],
-    )
-    if callable(ground_z):
-        z0 = np.asarray(ground_z(xy), dtype=np.float64)
-    else:
-        z0 = np.zeros(xy.shape[0])
+    lift = np.concatenate([p[5] for p in parts]) if parts else np.zeros(0)
+    # Cap the count (structures only: the labelled obstacles always stay).
+    keep = (kind == KIND_OBSTACLE) | (np.cumsum(kind != KIND_OBSTACLE) <= cfg.max_items)
+    xy, yaw, lwh, kind, refl, lift = xy[keep], yaw[keep], lwh[keep], kind[keep], refl[keep], lift[keep]
+    z0 = np.asarray(ground_z(xy), dtype=np.float64) if callable(ground_z) else np.zeros(xy.shape[0])
     # Sink structures 0.3 m into the ground so slopes leave no gap under them; obstacles (labelled)
-    # stand on the ground with their true size.
-    sink = np.where(kind == KIND_OBSTACLE, 0.0, 0.3)
-    centers = np.c_[xy, z0 - sink + 0.5 * (lwh[:, 2] + sink)]
+    # stand on the ground with their true size; tree crowns float at their trunk's top.
+    sink = np.where((kind == KIND_OBSTACLE) | (lift > 0.0), 0.0, 0.3)
+    centers = np.c_[xy, z0 + lift - sink + 0.5 * (lwh[:, 2] + sink)]
     lwh = lwh + np.c_[np.zeros((lwh.shape[0], 2)), sink]
     boxes = Cuboids.from_yaw(centers, yaw, lwh) if xy.shape[0] else Cuboids.empty()
     n_lab = int(np.sum(kind == KIND_OBSTACLE))

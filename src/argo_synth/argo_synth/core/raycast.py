@@ -172,11 +172,15 @@ def cast_boxes(
     half = (0.5 * boxes.sizes_m).astype(np.float32)
     rt = np.transpose(boxes.rotations, (0, 2, 1))  # frame -> box
     rt32 = rt.astype(np.float32).reshape(-1, 9)
+    yaw_only = bool(np.all(np.abs(boxes.rotations[:, 2, 2] - 1.0) < 1e-9))
+    cos_yaw = boxes.rotations[:, 0, 0].astype(np.float32)
+    sin_yaw = boxes.rotations[:, 1, 0].astype(np.float32)
     dirs32 = rays.directions.astype(np.float32)
     for lidar in range(rays.origins_m.shape[0]):
         o = rays.origins_m[lidar]
-        # Lower bound of the range to each box (distance from the sensor to the box's bounding sphere).
-        dist_lo = np.linalg.norm(boxes.centers_m - o, axis=1) - np.linalg.norm(0.5 * boxes.sizes_m, axis=1)
+        # The exact distance from the sensor to each box: no ray can hit the box nearer than this.
+        sensor_local = np.einsum("nij,nj->ni", rt, o[None, :] - boxes.centers_m)
+        dist_lo = np.linalg.norm(np.maximum(np.abs(sensor_local) - 0.5 * boxes.sizes_m, 0.0), axis=1)
         order = np.argsort(dist_lo, kind="stable")
         ray_all, box_sorted = _candidate_pairs(rays, lidar, boxes.subset(order), min_range_m, max_range_m)
         box_all = order[box_sorted]
@@ -188,32 +192,39 @@ def cast_boxes(
             if ray.size == 0:
                 continue
             dr = dirs32[ray]
-            m = rt32[box]
-            t_near = np.full(ray.size, -np.inf, np.float32)
-            t_far = np.full(ray.size, np.inf, np.float32)
-            axis = np.zeros(ray.size, np.int8)
-            d_axis = np.zeros(ray.size, np.float32)
+            if yaw_only:
+                # Box axes: (c, s, 0), (-s, c, 0), (0, 0, 1) in the frame: 2 gathers instead of 9.
+                cb, sb = cos_yaw[box], sin_yaw[box]
+                d_loc = (cb * dr[:, 0] + sb * dr[:, 1], cb * dr[:, 1] - sb * dr[:, 0], dr[:, 2])
+            else:
+                m = rt32[box]
+                d_loc = tuple(
+                    m[:, 3 * a] * dr[:, 0] + m[:, 3 * a + 1] * dr[:, 1] + m[:, 3 * a + 2] * dr[:, 2]
+                    for a in range(3)
+                )
+            ob, hb = o_local[box], half[box]
+            lo_t, hi_t = [], []
             for a in range(3):
-                # Ray direction and origin along box axis a; the slab |x_a| <= half_a.
-                da = m[:, 3 * a] * dr[:, 0] + m[:, 3 * a + 1] * dr[:, 1] + m[:, 3 * a + 2] * dr[:, 2]
-                da = np.where(np.abs(da) < 1e-12, np.float32(1e-12), da)
-                inv = np.float32(1.0) / da
-                oa = o_local[box, a]
-                ha = half[box, a]
-                t1 = (-ha - oa) * inv
-                t2 = (ha - oa) * inv
-                lo = np.minimum(t1, t2)
-                better = lo > t_near
-                t_near = np.where(better, lo, t_near)
-                axis = np.where(better, np.int8(a), axis)
-                d_axis = np.where(better, da, d_axis)
-                t_far = np.minimum(t_far, np.maximum(t1, t2))
+                # The slab |x_a| <= half_a along box axis a.
+                da = d_loc[a]
+                inv = np.float32(1.0) / np.where(np.abs(da) < 1e-12, np.float32(1e-12), da)
+                t1 = (-hb[:, a] - ob[:, a]) * inv
+                t2 = (hb[:, a] - ob[:, a]) * inv
+                lo_t.append(np.minimum(t1, t2))
+                hi_t.append(np.maximum(t1, t2))
+            t_near = np.maximum(np.maximum(lo_t[0], lo_t[1]), lo_t[2])
+            t_far = np.minimum(np.minimum(hi_t[0], hi_t[1]), hi_t[2])
             hit = (t_near <= t_far) & (t_near >= min_range_m) & (t_near <= max_range_m)
             hit &= t_near < best_t[ray]
             if not hit.any():
                 continue
-            ray, box, t = ray[hit], box[hit], t_near[hit].astype(np.float64)
-            cos = np.abs(d_axis[hit]).astype(np.float64)
+            h_idx = np.flatnonzero(hit)
+            tn = t_near[h_idx]
+            # Incidence: the direction component along the entry face's axis (the slab with the max).
+            axis = np.where(lo_t[0][h_idx] == tn, 0, np.where(lo_t[1][h_idx] == tn, 1, 2))
+            d_hit = np.stack([d_loc[0][h_idx], d_loc[1][h_idx], d_loc[2][h_idx]], axis=1)
+            cos = np.abs(d_hit[np.arange(h_idx.size), axis]).astype(np.float64)
+            ray, box, t = ray[h_idx], box[h_idx], tn.astype(np.float64)
             # Several boxes may hit one ray in this block: keep the nearest (sort by ray, then range).
             srt = np.lexsort((t, ray))
             ray, box, t, cos = ray[srt], box[srt], t[srt], cos[srt]

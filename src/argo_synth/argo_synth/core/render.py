@@ -17,8 +17,8 @@ AV1_POINT_DTYPE = np.dtype(
     [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "u1"), ("laser_number", "<u2")]
 )
 
-ASPHALT_REFLECTIVITY = 14.0
-OFFROAD_REFLECTIVITY = 32.0
+ASPHALT_REFLECTIVITY = 13.0
+OFFROAD_REFLECTIVITY = 24.0
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.special import ndtri
 from threadpoolctl import threadpool_limits
 
 from argo_common.core.data import argoverse_data_dir
@@ -23,13 +24,14 @@ from argo_synth.core.scene import Frame, Scenario
 from argo_synth.core.sensor import RayBundle, SensorConfig
 from argo_synth.core.writer import Av1LogWriter, Label, find_real_calibration
 
-# Base reflectivity ranges (0..255 intensity scale at normal incidence) per AV1 class.
+# Base reflectivity (0..255 intensity scale at normal incidence) per AV1 class: log-normal
+# (median, sigma of the log), drawn once per track. Real AV1 sweeps: intensity median 12, p95 ~70.
 CLASS_REFLECTIVITY: dict[str, tuple[float, float]] = {
-    "PEDESTRIAN": (18.0, 45.0),
-    "BICYCLIST": (18.0, 50.0),
-    "ON_ROAD_OBSTACLE": (60.0, 140.0),
+    "PEDESTRIAN": (14.0, 0.5),
+    "BICYCLIST": (16.0, 0.5),
+    "ON_ROAD_OBSTACLE": (90.0, 0.3),  # retro-reflective cones and barrels
 }
-DEFAULT_REFLECTIVITY = (15.0, 80.0)
+DEFAULT_REFLECTIVITY = (28.0, 0.8)
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,9 @@ class SynthSummary:
 
 
 def _track_reflectivity(track_id: str, label_class: str, seed: int) -> float:
-    lo, hi = CLASS_REFLECTIVITY.get(label_class, DEFAULT_REFLECTIVITY)
-    h = int(hashlib.md5(f"{seed}/{track_id}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
-    return lo + (hi - lo) * h
+    median, sigma = CLASS_REFLECTIVITY.get(label_class, DEFAULT_REFLECTIVITY)
+    u = (int(hashlib.md5(f"{seed}/{track_id}".encode()).hexdigest()[:8], 16) + 0.5) / 2**32
+    return float(np.clip(median * np.exp(sigma * ndtri(u)), 2.0, 220.0))
 
 
 def build_ground(scenario: Scenario, max_range_m: float, resolution_m: float) -> GroundModel:
@@ -229,7 +231,12 @@ def _synthesize(
         "clutter": {
             "config": asdict(cfg.clutter),
             "boxes": len(clutter.boxes),
-            "by_kind": np.bincount(clutter.kind, minlength=4).tolist(),
+            "by_kind": dict(
+                zip(
+                    ("building", "pole", "parked_box", "obstacle", "tree"),
+                    np.bincount(clutter.kind, minlength=5).tolist(),
+                )
+            ),
         },
         "sweeps": len(summary.timestamps_ns),
         "points_per_sweep": summary.points_per_sweep,
