@@ -114,6 +114,8 @@ def load_scenario(
 ) -> Scenario:
     """Load one scenario. An AV2 log uses ``map_path`` when given, else its own ``map/``; with
     ``own_map_first`` (batch runs, where --map is meant for the CSVs) its own ``map/`` wins."""
+    if not path.exists():
+        raise SynthError(f"{path}: no such file or directory")
     if path.is_file() and path.suffix.lower() == ".csv":
         mp = map_path or _default_centerlines()
         if mp is None:
