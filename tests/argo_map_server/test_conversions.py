@@ -59,7 +59,10 @@ def test_marker_classes_and_grid() -> None:
         "tst/left_turn",
         "tst/right_turn",
     ]
-    assert [len(m.points) for m in markers] == [4, 4, 4, 4]  # 2 segments → 4 LINE_LIST points each
+    # straight 3-point lanes simplify to one segment (2 LINE_LIST points); unsimplified: 2 segments
+    assert [len(m.points) for m in markers] == [2, 2, 2, 2]
+    full = conv.lanes_marker_array(city, header, simplify_m=0.0).markers
+    assert [len(m.points) for m in full] == [4, 4, 4, 4]
     grid = conv.driveable_area_grid(city, 0.5, header, max_cells=10_000)
     assert grid is not None and (grid.info.width, grid.info.height) == (60, 40)
     data = np.array(grid.data).reshape(40, 60)

@@ -253,9 +253,12 @@ def test_latched_topics_reach_a_late_subscriber(server, ros_node, spin) -> None:
     )
     assert spin([server, ros_node], lambda: len(got) == 2, timeout_s=15.0)
     lanes = got["lanes"]
-    n_points = sum(len(mk.points) for mk in lanes.markers)  # type: ignore[attr-defined]
+    pts = np.array([[p.x, p.y] for mk in lanes.markers for p in mk.points])  # type: ignore[attr-defined]
     n_segments = sum(len(ls.centerline) - 1 for ls in server.map.lane_segments().values())
-    assert n_points == 2 * n_segments
+    # simplified for display (straight stretches lose vertices), every lane drawn, on the centerlines
+    assert 2 * len(server.map.lane_segments()) <= len(pts) <= 2 * n_segments
+    _, dist, _ = server.map.city().nearest_on_lanes(pts)
+    assert dist.max() < 1e-6
     grid = got["grid"]
     assert grid.header.frame_id == "map" and grid.info.resolution == pytest.approx(0.5)  # type: ignore[attr-defined]
     data = np.array(grid.data)  # type: ignore[attr-defined]

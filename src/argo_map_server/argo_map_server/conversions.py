@@ -5,6 +5,7 @@ from __future__ import annotations
 import array
 
 import numpy as np
+import shapely
 from geometry_msgs.msg import Point
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from sensor_msgs.msg import Image
@@ -134,6 +135,12 @@ def driveable_area_grid(
         if w * h <= max_cells:
             break
         res *= 2.0
+    a = layer.affine
+    native = a[0, 1] == 0 and a[1, 0] == 0 and a[0, 0] > 0 and np.isclose(a[0, 0], a[1, 1])
+    if native and not layer.round_city and np.isclose(1.0 / a[0, 0], res):
+        # the raster already is such a grid (rows growing with y): no resampling
+        origin = layer.image_to_city(np.array([[0.0, 0.0]]))[0]
+        return grid_msg(layer.array == 1, origin, res, header)
     cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
     pts = np.column_stack([x0 + cols.ravel() * res, y0 + rows.ravel() * res])
     mask = (layer.values_at(pts) == 1).reshape(h, w)
@@ -160,28 +167,43 @@ def lane_class(ls: LaneSegment) -> int:
     return 1 if ls.is_intersection else 0
 
 
-def lanes_marker_array(city_map: CityMap, header: Header, line_width_m: float = 0.15) -> MarkerArray:
-    """Centerlines as one LINE_LIST marker per class (other / intersection / left / right turn)."""
-    segs: list[list[np.ndarray]] = [[] for _ in LANE_CLASSES]
-    for ls in city_map.lane_segments.values():
-        cl = ls.centerline
-        xyz = cl if cl.shape[1] == 3 else np.column_stack([cl, np.zeros(len(cl))])
-        pairs = np.stack([xyz[:-1], xyz[1:]], axis=1).reshape(-1, 3)
-        segs[lane_class(ls)].append(pairs)
+def lanes_marker_array(
+    city_map: CityMap, header: Header, line_width_m: float = 0.15, simplify_m: float = 0.05
+) -> MarkerArray:
+    """Centerlines as one LINE_LIST marker per class (other / intersection / left / right turn).
+
+    Centerlines are simplified (Douglas-Peucker, ``simplify_m``) for display, which drops most
+    vertices of straight lanes; 0 keeps every vertex.
+    """
+    lanes = list(city_map.lane_segments.values())
+    klass = np.array([lane_class(ls) for ls in lanes], dtype=np.int64)
+    lines = shapely.linestrings(
+        np.concatenate([ls.centerline[:, :2] for ls in lanes]),
+        indices=np.repeat(np.arange(len(lanes)), [len(ls.centerline) for ls in lanes]),
+    )
+    if simplify_m > 0:
+        lines = shapely.simplify(lines, simplify_m, preserve_topology=False)
+    coords, owner = shapely.get_coordinates(lines, return_index=True)
+    # consecutive vertices of the same lane form a segment
+    same = owner[1:] == owner[:-1]
+    starts, ends, seg_lane = coords[:-1][same], coords[1:][same], owner[:-1][same]
+    seg_class = klass[seg_lane]
     out = MarkerArray()
-    for k, ((ns, color), parts) in enumerate(zip(LANE_CLASSES, segs, strict=True)):
+    for k, (ns, color) in enumerate(LANE_CLASSES):
+        sel = seg_class == k
         m = Marker()
         m.header = header
         m.ns = f"{city_map.city_name.lower()}/{ns}"
         m.id = k
         m.type = Marker.LINE_LIST
-        m.action = Marker.ADD if parts else Marker.DELETE
+        m.action = Marker.ADD if sel.any() else Marker.DELETE
         m.pose.orientation.w = 1.0
         m.scale.x = float(line_width_m)
         m.color = _rgba(color)
         m.frame_locked = True
-        if parts:
-            m.points = points_to_msgs(np.concatenate(parts, axis=0))
+        if sel.any():
+            pairs = np.stack([starts[sel], ends[sel]], axis=1).reshape(-1, 2)
+            m.points = points_to_msgs(pairs)
         out.markers.append(m)
     return out
 

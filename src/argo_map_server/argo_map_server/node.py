@@ -74,6 +74,10 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "driveable_grid_resolution_m": (0.5, "cell size of the latched driveable-area OccupancyGrid"),
     "driveable_grid_max_cells": (8_000_000, "the latched grid is coarsened until it fits this many cells"),
     "marker_line_width_m": (0.15, "line width of the lane markers"),
+    "marker_simplify_m": (
+        0.05,
+        "lane markers: Douglas-Peucker tolerance of the displayed centerlines (0: all)",
+    ),
     "endpoint_tolerance_m": (0.1, "centerline-only maps: end/start distance that makes a successor"),
 }
 
@@ -164,7 +168,11 @@ class MapServerNode(Node):
         if city is None:
             return
         header = self._header()
-        self.lanes_pub.publish(conv.lanes_marker_array(city, header, float(self.p["marker_line_width_m"])))
+        self.lanes_pub.publish(
+            conv.lanes_marker_array(
+                city, header, float(self.p["marker_line_width_m"]), float(self.p["marker_simplify_m"])
+            )
+        )
         grid = conv.driveable_area_grid(
             city,
             float(self.p["driveable_grid_resolution_m"]),

@@ -18,4 +18,5 @@ map_server:
     driveable_grid_resolution_m: 0.5
     driveable_grid_max_cells: 8000000
     marker_line_width_m: 0.15
+    marker_simplify_m: 0.05
     endpoint_tolerance_m: 0.1

@@ -243,9 +243,10 @@ def rasterize_rings(
     # contours fills by edge parity, punching holes where polygons overlap).
     canvas = Image.new("L", size=(img_w, img_h), color=0)
     draw = ImageDraw.Draw(canvas)
+    flat = img.reshape(-1).tolist()  # Pillow takes flat [x0, y0, x1, y1, ...] sequences
     for a, b in itertools.pairwise(off):
         if b - a >= 2:
-            draw.polygon([tuple(v) for v in img[a:b].tolist()], outline=1, fill=1)
+            draw.polygon(flat[2 * a : 2 * b], outline=1, fill=1)
     mask = np.array(canvas, dtype=np.uint8)
     return mask, affine
 
