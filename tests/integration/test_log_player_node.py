@@ -337,3 +337,22 @@ def test_numeric_parameters_accept_integers(fixture_log: Path, ros_node, spin) -
         player.destroy_node()
     with pytest.raises(LogPlayerError, match="rate must be a number"):
         _player(fixture_log, rate="fast")
+
+
+def test_config_yaml_mirrors_declared_parameters(fixture_log: Path, rclpy_session) -> None:
+    import yaml
+
+    cfg = Path(__file__).resolve().parents[2] / "src/argo_log_player/config/log_player.yaml"
+    params = yaml.safe_load(cfg.read_text())["log_player"]["ros__parameters"]
+    player = _player(fixture_log, start_paused=True)
+    try:
+        builtin = {"use_sim_time", "start_type_description_service"}  # declared by every rclpy node
+        declared = {name: p.value for name, p in player._parameters.items() if name not in builtin}
+        assert set(declared) == set(params)
+        for name, default in params.items():
+            if name not in ("log_dir", "start_paused"):  # overridden by this test
+                assert declared[name] == default, name
+        for name in declared:
+            assert player.describe_parameter(name).description, name
+    finally:
+        player.destroy_node()
