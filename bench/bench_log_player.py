@@ -146,6 +146,8 @@ def per_frame_costs(log_dir: Path) -> None:
     print(
         "\nper-frame cost, one thread (ms, median):      disk+decode   build+serialize   publish(DDS)   bytes"
     )
+    per_s = {"lidar (107k pts)": 10, "ring image": 210, "stereo image": 10, "pose": 10, "labels (2 obj)": 10}
+    budget = np.zeros(3)
     for label, events in cases.items():
         t_load, t_ser, t_pub, nbytes = [], [], [], 0
         for ev in events:
@@ -165,6 +167,12 @@ def per_frame_costs(log_dir: Path) -> None:
         print(
             f"  {label:<42} {np.median(t_load) * 1e3:11.2f} {np.median(t_ser) * 1e3:17.2f} {np.median(t_pub) * 1e3:14.2f}   {nbytes / 1e6:.2f} MB"
         )
+        budget += per_s[label] * np.array([np.median(t_load), np.median(t_ser), np.median(t_pub)])
+    print(
+        f"  per second of full AV1 data (10 sweeps, 210 ring + 10 stereo images, 10 poses and label sets):\n"
+        f"    disk+decode {budget[0] * 1e3:.0f} ms, build+serialize {budget[1] * 1e3:.0f} ms (reader thread), "
+        f"publish/DDS {budget[2] * 1e3:.0f} ms (publisher thread) = {budget.sum() * 100:.0f} % of one core"
+    )
     sub.stop()
     node.destroy_node()
 
