@@ -183,6 +183,14 @@ def test_lane_queries_and_errors(av2_maps) -> None:
     assert d.shape == (2,) and abs(np.linalg.norm(d) - 1) < 1e-9
     seg = cl[len(cl) // 2 + 1, :2] - cl[len(cl) // 2, :2]
     assert np.dot(d, seg / np.linalg.norm(seg)) > 0.95
+    # av2-api spellings
+    assert {ls.id for ls in m.get_nearby_lane_segments(mid, 1.0)} == set(
+        m.get_lane_ids_in_xy_bbox(mid[0], mid[1], 1.0)
+    )
+    xyz = m.append_height_to_2d_city_pt_cloud(mid[None, :])
+    assert xyz.shape == (1, 3) and xyz[0, 2] == m.get_ground_height_at_xy(mid[None, :])[0]
+    assert m.get_lane_segment_left_neighbor_id(lid) == m.get_lane_segment_adjacent_ids(lid)[0]
+    assert m.get_lane_segment_right_neighbor_id(lid) == m.get_lane_segment_adjacent_ids(lid)[1]
     with pytest.raises(UnknownLaneError, match="123"):
         m.get_lane_segment_successor_ids(123)
     with pytest.raises(UnknownCityError, match="MIA"):

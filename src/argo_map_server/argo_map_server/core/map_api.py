@@ -207,6 +207,28 @@ class ArgoverseMap:
         """Lanes whose polygon meets the Manhattan ball (square) of ``radius_m`` around (x, y)."""
         return self.city(city_name).get_lane_ids_in_xy_bbox(x, y, radius_m)
 
+    def get_nearby_lane_segments(
+        self, query_center: NDArrayFloat, search_radius_m: float, *, city_name: str | None = None
+    ) -> list[LaneSegment]:
+        """av2-api spelling: lane segments meeting the square of half-side ``search_radius_m``."""
+        c = as_points(query_center)[0]
+        city = self.city(city_name)
+        return [city.lane_segments[i] for i in city.get_lane_ids_in_xy_bbox(c[0], c[1], search_radius_m)]
+
+    def append_height_to_2d_city_pt_cloud(
+        self, points_xy: NDArrayFloat, *, city_name: str | None = None
+    ) -> NDArrayFloat:
+        """av2-api: (N,2) → (N,3) points on the ground surface (z NaN where unknown)."""
+        pts = as_points(points_xy)[:, :2]
+        out: NDArrayFloat = np.column_stack([pts, self.get_ground_height_at_xy(pts, city_name=city_name)])
+        return out
+
+    def get_lane_segment_left_neighbor_id(self, lane_id: int, *, city_name: str | None = None) -> int | None:
+        return self.city(city_name).lane(lane_id).l_neighbor_id
+
+    def get_lane_segment_right_neighbor_id(self, lane_id: int, *, city_name: str | None = None) -> int | None:
+        return self.city(city_name).lane(lane_id).r_neighbor_id
+
     def get_semantic_label_of_lane(self, lane_id: int, *, city_name: str | None = None) -> LaneSemanticLabel:
         return self.city(city_name).get_semantic_label_of_lane(lane_id)
 
