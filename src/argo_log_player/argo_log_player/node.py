@@ -161,6 +161,7 @@ class LogPlayerNode(Node):
         if self.publish_clock:
             self.pubs[self.names.clock].publish(serialize(clock_msg(self.plan.start_ns)))
             self._last_clock_ns = self.plan.start_ns
+            self.sent_messages += 1
 
     def _on_done(self) -> None:
         s = self.replayer.stats
