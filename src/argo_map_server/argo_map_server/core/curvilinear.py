@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from argo_common.core.typing import NDArrayFloat, NDArrayInt
 
@@ -27,19 +28,20 @@ _CHUNK_ELEMS = 4_000_000
 
 @dataclass(frozen=True)
 class CurvilinearFrame:
-    """Precomputed segment geometry of one centerline (reuse it for many queries)."""
+    """Precomputed segment geometry of one centerline (reuse it for many queries).
 
-    vertices: NDArrayFloat  # (K,2), consecutive duplicates removed
-    tangents: NDArrayFloat  # (K-1,2) unit
-    normals: NDArrayFloat  # (K-1,2) unit, left of the tangent
+    2D vectors are held as complex numbers (x + iy): with a unit tangent t, the left normal is
+    i·t, and ``(p − v)·conj(t)`` gives the along-track component as its real part and the signed
+    offset as its imaginary part in one operation.
+    """
+
+    vertices_c: npt.NDArray[np.complex128]  # (K,), consecutive duplicates removed
+    tangents_c: npt.NDArray[np.complex128]  # (K-1,) unit
     lengths: NDArrayFloat  # (K-1,)
     arc_starts: NDArrayFloat  # (K-1,) arc length at each segment start
-    miters: NDArrayFloat  # (K,2), m_k · n = 1 for adjacent normals
-    # per-segment constants of the solve: p·T − v0·T, p·N − v0·N, miter terms, strip bounds
-    _basis: NDArrayFloat  # (2, 2(K-1)): [tangents | normals]ᵀ as columns
-    _offset: NDArrayFloat  # (2(K-1),): v0·t and v0·n
-    _m0t: NDArrayFloat
-    _dmt: NDArrayFloat
+    miters_c: npt.NDArray[np.complex128]  # (K,), m_k · n = 1 for both adjacent normals
+    _m0t: NDArrayFloat  # m_i · t_i
+    _dmt: NDArrayFloat  # (m_{i+1} − m_i) · t_i
     _lo: NDArrayFloat
     _hi: NDArrayFloat
 
@@ -48,43 +50,42 @@ class CurvilinearFrame:
         cl = np.asarray(centerline, dtype=np.float64)
         if cl.ndim != 2 or cl.shape[1] < 2:
             raise InvalidQueryError(f"centerline must be (M,2|3), got shape {cl.shape}")
-        cl = cl[:, :2]
-        if not np.isfinite(cl).all():
-            raise InvalidQueryError("centerline holds NaN or inf")
         if len(cl) < 2:
             raise InvalidQueryError(f"centerline needs at least two distinct points, got {len(cl)}")
-        d = cl[1:] - cl[:-1]
-        lengths = np.sqrt(_rowdot(d, d))
+        v = cl[:, 0] + 1j * cl[:, 1]
+        if not np.isfinite(v).all():
+            raise InvalidQueryError("centerline holds NaN or inf")
+        d = v[1:] - v[:-1]
+        lengths = np.abs(d)
         if not (lengths > 1e-9).all():
-            keep = np.concatenate([[True], lengths > 1e-9])
-            cl = cl[keep]
-            if len(cl) < 2:
+            v = v[np.concatenate([[True], lengths > 1e-9])]
+            if len(v) < 2:
                 raise InvalidQueryError("centerline needs at least two distinct points")
-            d = cl[1:] - cl[:-1]
-            lengths = np.sqrt(_rowdot(d, d))
-        tangents = d / lengths[:, None]
-        normals = np.column_stack([-tangents[:, 1], tangents[:, 0]])
+            d = v[1:] - v[:-1]
+            lengths = np.abs(d)
+        t = d / lengths
+        n = 1j * t
         arc_starts = np.zeros(len(lengths))
         np.cumsum(lengths[:-1], out=arc_starts[1:])
-        miters = np.empty((len(cl), 2))
-        miters[0] = normals[0]
-        miters[-1] = normals[-1]
-        if len(cl) > 2:
+        miters = np.empty(len(v), dtype=np.complex128)
+        miters[0] = n[0]
+        miters[-1] = n[-1]
+        if len(v) > 2:
             # the vector m with m·n₁ = m·n₂ = 1 for unit normals is (n₁ + n₂) / (1 + n₁·n₂)
-            n1, n2 = normals[:-1], normals[1:]
-            c = 1.0 + _rowdot(n1, n2)
-            miters[1:-1] = (n1 + n2) / np.maximum(c, 2.0 / _MAX_MITER_SCALE**2)[:, None]
-        v0 = cl[:-1]
-        basis = np.concatenate([tangents, normals], axis=0).T
-        offset = np.concatenate([_rowdot(v0, tangents), _rowdot(v0, normals)])
-        m0t = _rowdot(miters[:-1], tangents)
-        dmt = _rowdot(miters[1:] - miters[:-1], tangents)
-        nseg = len(lengths)
-        lo = np.full(nseg, -1e-9)
-        hi = np.full(nseg, 1.0 + 1e-9)
+            c = 1.0 + (n[:-1] * n[1:].conj()).real
+            miters[1:-1] = (n[:-1] + n[1:]) / np.maximum(c, 2.0 / _MAX_MITER_SCALE**2)
+        m0t = (miters[:-1] * t.conj()).real
+        dmt = ((miters[1:] - miters[:-1]) * t.conj()).real
+        lo = np.full(len(lengths), -1e-9)
+        hi = np.full(len(lengths), 1.0 + 1e-9)
         lo[0] = -np.inf
         hi[-1] = np.inf
-        return cls(cl, tangents, normals, lengths, arc_starts, miters, basis, offset, m0t, dmt, lo, hi)
+        return cls(v, t, lengths, arc_starts, miters, m0t, dmt, lo, hi)
+
+    @property
+    def vertices(self) -> NDArrayFloat:
+        """(K,2) vertices (consecutive duplicates removed)."""
+        return np.column_stack([self.vertices_c.real, self.vertices_c.imag])
 
     @property
     def length_m(self) -> float:
@@ -92,31 +93,28 @@ class CurvilinearFrame:
 
     def to_curvilinear(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
         pts = _as_points(xy)
-        finite = np.isfinite(pts).all(axis=1)
+        pc = pts[:, 0] + 1j * pts[:, 1]
+        finite = np.isfinite(pc)
         nseg = len(self.lengths)
-        if finite.all() and len(pts) * nseg <= _CHUNK_ELEMS:
-            return self._solve(pts)
-        n = len(pts)
-        a = np.full(n, np.nan)
-        o = np.full(n, np.nan)
+        if finite.all() and len(pc) * nseg <= _CHUNK_ELEMS:
+            return self._solve(pc)
+        a = np.full(len(pc), np.nan)
+        o = np.full(len(pc), np.nan)
         step = max(1, _CHUNK_ELEMS // max(nseg, 1))
         idx_all = np.flatnonzero(finite)
         for start in range(0, len(idx_all), step):
             idx = idx_all[start : start + step]
-            a[idx], o[idx] = self._solve(pts[idx])
+            a[idx], o[idx] = self._solve(pc[idx])
         return a, o
 
-    def _solve(self, p: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-        nseg = len(self.lengths)
-        proj = p @ self._basis  # (N, 2S): p·t_s, then p·n_s
-        proj -= self._offset
-        along = proj[:, :nseg]  # (p − v0)·t
-        o = proj[:, nseg:]  # signed distance to each segment's line
+    def _solve(self, p: npt.NDArray[np.complex128]) -> tuple[NDArrayFloat, NDArrayFloat]:
+        z = (p[:, None] - self.vertices_c[None, :-1]) * self.tangents_c.conj()  # (N, S)
+        along = z.real  # (p − v0)·t
+        o = z.imag  # signed distance to each segment's line (left +)
         num = along - o * self._m0t
         den = self.lengths + o * self._dmt
         t = np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
-        inside = (t >= self._lo) & (t <= self._hi)
-        cost = np.where(inside, np.abs(o), np.inf)
+        cost = np.where((t >= self._lo) & (t <= self._hi), np.abs(o), np.inf)
         best = np.argmin(cost, axis=1)
         rows = np.arange(len(p))
         tb = t[rows, best]
@@ -126,9 +124,9 @@ class CurvilinearFrame:
             # Outside every strip (|o| beyond the radius of curvature): nearest foot point instead.
             seg = _nearest_segment(p[none], self)
             best[none] = seg
-            rel_n = p[none] - self.vertices[seg]
-            tb[none] = np.clip(np.einsum("nk,nk->n", rel_n, self.tangents[seg]) / self.lengths[seg], 0, 1)
-            ob[none] = np.einsum("nk,nk->n", rel_n, self.normals[seg])
+            zn = (p[none] - self.vertices_c[seg]) * self.tangents_c[seg].conj()
+            tb[none] = np.clip(zn.real / self.lengths[seg], 0.0, 1.0)
+            ob[none] = zn.imag
         a = self.arc_starts[best] + tb * self.lengths[best]
         return a, ob
 
@@ -141,23 +139,15 @@ class CurvilinearFrame:
             np.searchsorted(self.arc_starts, a, side="right") - 1, 0, len(self.lengths) - 1
         ).astype(np.int64)
         t = (a - self.arc_starts[seg]) / self.lengths[seg]
-        m = (1.0 - t)[:, None] * self.miters[seg] + t[:, None] * self.miters[seg + 1]
-        out: NDArrayFloat = self.vertices[seg] + (t * self.lengths[seg])[:, None] * self.tangents[seg]
-        out = out + o[:, None] * m
-        return out
+        m = (1.0 - t) * self.miters_c[seg] + t * self.miters_c[seg + 1]
+        z = self.vertices_c[seg] + (t * self.lengths[seg]) * self.tangents_c[seg] + o * m
+        return np.column_stack([z.real, z.imag])
 
 
-def _rowdot(a: NDArrayFloat, b: NDArrayFloat) -> NDArrayFloat:
-    """Row-wise dot product of two (N,2) arrays (cheaper than einsum for short arrays)."""
-    out: NDArrayFloat = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
-    return out
-
-
-def _nearest_segment(p: NDArrayFloat, f: CurvilinearFrame) -> NDArrayInt:
-    rel = p[:, None, :] - f.vertices[None, :-1, :]
-    t = np.clip(np.einsum("nsk,sk->ns", rel, f.tangents) / f.lengths[None, :], 0.0, 1.0)
-    foot = f.vertices[None, :-1, :] + (t * f.lengths[None, :])[..., None] * f.tangents[None]
-    d2 = ((p[:, None, :] - foot) ** 2).sum(axis=2)
+def _nearest_segment(p: npt.NDArray[np.complex128], f: CurvilinearFrame) -> NDArrayInt:
+    z = (p[:, None] - f.vertices_c[None, :-1]) * f.tangents_c.conj()
+    t = np.clip(z.real, 0.0, f.lengths)
+    d2 = (z.real - t) ** 2 + z.imag**2
     out: NDArrayInt = np.argmin(d2, axis=1).astype(np.int64)
     return out
 
