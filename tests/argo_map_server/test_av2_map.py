@@ -57,9 +57,10 @@ def test_centerline_is_boundary_midline(av2_maps, av2_log_dirs) -> None:
     assert len(poly) == len(left) + len(right)
 
 
-def test_points_inside_lane_polygons_are_found(av2_maps, av2_log_dirs) -> None:
-    m = av2_maps["7fab2350"]
-    data = _archive(av2_log_dirs["7fab2350"] / "map")
+@pytest.mark.parametrize("log", ["7fab2350", "adcf7d18", "3b3570b4"])
+def test_points_inside_lane_polygons_are_found(av2_maps, av2_log_dirs, log) -> None:
+    m = av2_maps[log]
+    data = _archive(av2_log_dirs[log] / "map")
     rng = np.random.default_rng(0)
     checked = 0
     for ls in list(data["lane_segments"].values())[::5]:
@@ -76,9 +77,10 @@ def test_points_inside_lane_polygons_are_found(av2_maps, av2_log_dirs) -> None:
             checked += 1
     assert checked > 50
     # batched form agrees with the single-point form
-    pts = np.array([[5280.0, 2348.0], [0.0, 0.0], [np.nan, 1.0]])
+    c = next(iter(m.lane_segments().values())).centerline[1, :2]
+    pts = np.array([c, [0.0, 0.0], [np.nan, 1.0]])
     idx, ids = m.get_lane_ids_containing_points(pts)
-    assert set(ids[idx == 0].tolist()) == set(m.get_lane_segments_containing_xy(5280.0, 2348.0))
+    assert set(ids[idx == 0].tolist()) == set(m.get_lane_segments_containing_xy(*c)) != set()
     assert not np.isin(idx, [1, 2]).any()
 
 
