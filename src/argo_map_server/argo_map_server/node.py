@@ -79,6 +79,10 @@ PARAMS: dict[str, tuple[Any, str]] = {
         "lane markers: Douglas-Peucker tolerance of the displayed centerlines (0: all)",
     ),
     "endpoint_tolerance_m": (0.1, "centerline-only maps: end/start distance that makes a successor"),
+    "warm_rasters": (
+        True,
+        "build the lazy rasters (driveable area, ROI) of every city at startup, not at the first request",
+    ),
 }
 
 
@@ -148,6 +152,11 @@ class MapServerNode(Node):
         self.lanes_pub = self.create_publisher(MarkerArray, str(self.p["lanes_topic"]), LATCHED_QOS)
         self.grid_pub = self.create_publisher(OccupancyGrid, str(self.p["driveable_area_topic"]), LATCHED_QOS)
         self._publish_latched()
+        if self.map is not None and bool(self.p["warm_rasters"]):
+            t0 = time.perf_counter()
+            for name in self.map.city_names:
+                _ = self.map.city(name).roi  # builds the driveable-area raster too
+            self.get_logger().info(f"rasters ready in {time.perf_counter() - t0:.2f} s")
 
     # ------------------------------------------------------------------ helpers
     def _header(self) -> Header:

@@ -20,3 +20,4 @@ map_server:
     marker_line_width_m: 0.15
     marker_simplify_m: 0.05
     endpoint_tolerance_m: 0.1
+    warm_rasters: true
