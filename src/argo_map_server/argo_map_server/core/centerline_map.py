@@ -109,6 +109,7 @@ def load_centerline_npz(path: Path, config: TopologyConfig | None = None) -> Cit
         ground_height=None,
         source=path,
         has_topology=False,
+        flat_geometry=(points, np.diff(offsets), rings, np.diff(ring_off)),
     )
     left, right = infer_neighbors(city_map, points, offsets, cfg)
     for ls, li, ri in zip(lanes.values(), left.tolist(), right.tolist(), strict=True):

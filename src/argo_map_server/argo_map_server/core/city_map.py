@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -66,12 +66,18 @@ class CityMap:
     pedestrian_crossings: list[NDArrayFloat] = field(default_factory=list)
     _roi: RasterLayer | None = field(default=None, init=False, repr=False)
     _driveable_factory: Callable[[], RasterLayer] | None = field(default=None, init=False, repr=False)
+    #: optional (centerline points, counts, polygon points, counts) already concatenated in lane order
+    flat_geometry: InitVar[tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None] = None
 
-    def __post_init__(self) -> None:
-        self.build_index()
+    def __post_init__(
+        self, flat_geometry: tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None
+    ) -> None:
+        self.build_index(flat_geometry)
 
     # ------------------------------------------------------------------ indexes
-    def build_index(self) -> None:
+    def build_index(
+        self, flat_geometry: tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None = None
+    ) -> None:
         lanes = list(self.lane_segments.values())
         self.lane_ids: NDArrayInt = np.array([ls.id for ls in lanes], dtype=np.int64)
         self._row_of = {int(i): r for r, i in enumerate(self.lane_ids)}
@@ -85,11 +91,15 @@ class CityMap:
             self.lane_length_m: NDArrayFloat = np.zeros(0)
             self._length_of: dict[int, float] = {}
             return
-        cl_counts = np.array([len(ls.centerline) for ls in lanes])
-        cl_pts = np.concatenate([ls.centerline[:, :2] for ls in lanes], axis=0)
+        if flat_geometry is not None:
+            cl_pts, cl_counts, poly_pts, poly_counts = flat_geometry
+            cl_pts, poly_pts = cl_pts[:, :2], poly_pts[:, :2]
+        else:
+            cl_counts = np.array([len(ls.centerline) for ls in lanes])
+            cl_pts = np.concatenate([ls.centerline[:, :2] for ls in lanes], axis=0)
+            poly_counts = np.array([len(ls.polygon) for ls in lanes])
+            poly_pts = np.concatenate([ls.polygon[:, :2] for ls in lanes], axis=0)
         cl_off = np.concatenate([[0], np.cumsum(cl_counts)])
-        poly_counts = np.array([len(ls.polygon) for ls in lanes])
-        poly_pts = np.concatenate([ls.polygon[:, :2] for ls in lanes], axis=0)
         self.polygons = _polygons_from_rings(poly_pts, poly_counts)
         self.polygon_tree = STRtree(self.polygons)
         lane_of_pt = np.repeat(np.arange(len(lanes)), cl_counts)
