@@ -94,12 +94,24 @@ class BoxHits:
     cos_incidence: NDArrayFloat  # (R,) |cos| between the ray and the face normal (0 where no hit)
 
 
-def _candidate_pairs(
-    rays: RayBundle, lidar: int, boxes: Cuboids, min_range_m: float, max_range_m: float
-) -> tuple[NDArrayInt, NDArrayInt]:
-    """(ray index, box index) of every pair that may intersect, for one LiDAR."""
+@dataclass(frozen=True)
+class _Windows:
+    """Per box, the (sorted-beam × azimuth) window of rays that may hit it, for one LiDAR."""
+
+    b0: NDArrayInt  # first beam, in elevation order
+    n_beam: NDArrayInt  # 0 when the box cannot be hit
+    j0: NDArrayInt  # first azimuth index (may be negative: wraps)
+    n_az: NDArrayInt
+    beam_order: NDArrayInt  # elevation rank -> beam index
+
+    @property
+    def counts(self) -> NDArrayInt:
+        return np.asarray(self.n_beam * self.n_az, dtype=np.int64)
+
+
+def _windows(rays: RayBundle, lidar: int, boxes: Cuboids, min_range_m: float, max_range_m: float) -> _Windows:
+    """Conservative ray windows of every box (exact azimuth interval, bounding elevation interval)."""
     n_a = rays.config.azimuth_steps
-    n_b = rays.config.num_beams
     step = 2.0 * np.pi / n_a
     o = rays.origins_m[lidar]
     corners = boxes.corners() - o  # (N, 8, 3)
@@ -135,18 +147,40 @@ def _candidate_pairs(
     b0 = np.searchsorted(el_sorted, el_lo - pad, side="left")
     b1 = np.searchsorted(el_sorted, el_hi + pad, side="right")
     n_beam = np.where(keep, np.maximum(b1 - b0, 0), 0)
-    counts = n_beam * n_az
-    total = int(counts.sum())
-    if total == 0:
+    return _Windows(b0.astype(np.int64), n_beam.astype(np.int64), j0, n_az.astype(np.int64), order)
+
+
+def _expand(rays: RayBundle, lidar: int, win: _Windows, boxes: NDArrayInt) -> tuple[NDArrayInt, NDArrayInt]:
+    """(ray index, box index) of every ray in the windows of ``boxes``: row by row (box, beam),
+    each row a run of consecutive azimuth indices."""
+    n_a = rays.config.azimuth_steps
+    n_b = rays.config.num_beams
+    n_beam = win.n_beam[boxes]
+    n_az = win.n_az[boxes]
+    keep = (n_beam > 0) & (n_az > 0)
+    boxes, n_beam, n_az = boxes[keep], n_beam[keep], n_az[keep]
+    if boxes.size == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    box = np.repeat(np.arange(len(boxes)), counts)
-    start = np.repeat(np.cumsum(counts) - counts, counts)
-    k = np.arange(total) - start
-    na_b = n_az[box]
-    beam = order[b0[box] + k // na_b]
-    az = (j0[box] + k % na_b) % n_a
-    ray = (lidar * n_b + beam) * n_a + az
-    return ray, box
+    # Rows: one per (box, beam).
+    row_box = np.repeat(boxes, n_beam)
+    row_rank = win.b0[row_box] + (np.arange(row_box.size) - np.repeat(np.cumsum(n_beam) - n_beam, n_beam))
+    row_len = win.n_az[row_box]
+    row_base = (lidar * n_b + win.beam_order[row_rank]) * n_a
+    row_j0 = win.j0[row_box] % n_a
+    # Elements: consecutive azimuths from each row's first, wrapped once at n_a.
+    total = int(row_len.sum())
+    k = np.arange(total) - np.repeat(np.cumsum(row_len) - row_len, row_len)
+    az = np.repeat(row_j0, row_len) + k
+    az[az >= n_a] -= n_a
+    return np.repeat(row_base, row_len) + az, np.repeat(row_box, row_len)
+
+
+def _candidate_pairs(
+    rays: RayBundle, lidar: int, boxes: Cuboids, min_range_m: float, max_range_m: float
+) -> tuple[NDArrayInt, NDArrayInt]:
+    """(ray index, box index) of every pair that may intersect, for one LiDAR."""
+    win = _windows(rays, lidar, boxes, min_range_m, max_range_m)
+    return _expand(rays, lidar, win, np.arange(len(boxes)))
 
 
 def cast_boxes(
@@ -161,7 +195,8 @@ def cast_boxes(
 
     ``range_limit_m`` (R,) is a range already known to be hit by something else (the ground): a
     box only counts where it is nearer. Boxes are visited nearest first and, block by block, pairs
-    whose box lies beyond the ray's current nearest hit are dropped before the slab test.
+    whose box lies beyond the ray's current nearest hit are dropped before the slab test. (Skipping
+    whole boxes hidden behind nearer hits was measured slower: windows rarely are fully covered.)
     """
     n = rays.num_rays
     best_t = np.full(n, np.inf) if range_limit_m is None else np.array(range_limit_m, dtype=np.float64)
@@ -176,60 +211,66 @@ def cast_boxes(
     cos_yaw = boxes.rotations[:, 0, 0].astype(np.float32)
     sin_yaw = boxes.rotations[:, 1, 0].astype(np.float32)
     dirs32 = rays.directions.astype(np.float32)
+
+    def slab(ray: NDArrayInt, box: NDArrayInt, o_local: NDArrayFloat, dist_lo: NDArrayFloat) -> None:
+        """Slab test of (ray, box) pairs; records hits nearer than the ray's current best."""
+        live = best_t[ray] > dist_lo[box]
+        ray, box = ray[live], box[live]
+        if ray.size == 0:
+            return
+        dr = dirs32[ray]
+        if yaw_only:
+            # Box axes: (c, s, 0), (-s, c, 0), (0, 0, 1) in the frame: 2 gathers instead of 9.
+            cb, sb = cos_yaw[box], sin_yaw[box]
+            d_loc = (cb * dr[:, 0] + sb * dr[:, 1], cb * dr[:, 1] - sb * dr[:, 0], dr[:, 2])
+        else:
+            m = rt32[box]
+            d_loc = tuple(
+                m[:, 3 * a] * dr[:, 0] + m[:, 3 * a + 1] * dr[:, 1] + m[:, 3 * a + 2] * dr[:, 2]
+                for a in range(3)
+            )
+        ob, hb = o_local[box], half[box]
+        lo_t, hi_t = [], []
+        for a in range(3):
+            # The slab |x_a| <= half_a along box axis a.
+            da = d_loc[a]
+            inv = np.float32(1.0) / np.where(np.abs(da) < 1e-12, np.float32(1e-12), da)
+            t1 = (-hb[:, a] - ob[:, a]) * inv
+            t2 = (hb[:, a] - ob[:, a]) * inv
+            lo_t.append(np.minimum(t1, t2))
+            hi_t.append(np.maximum(t1, t2))
+        t_near = np.maximum(np.maximum(lo_t[0], lo_t[1]), lo_t[2])
+        t_far = np.minimum(np.minimum(hi_t[0], hi_t[1]), hi_t[2])
+        hit = (t_near <= t_far) & (t_near >= min_range_m) & (t_near <= max_range_m)
+        hit &= t_near < best_t[ray]
+        h_idx = np.flatnonzero(hit)
+        if h_idx.size == 0:
+            return
+        tn = t_near[h_idx]
+        # Incidence: the direction component along the entry face's axis (the slab with the max).
+        axis = np.where(lo_t[0][h_idx] == tn, 0, np.where(lo_t[1][h_idx] == tn, 1, 2))
+        d_hit = np.stack([d_loc[0][h_idx], d_loc[1][h_idx], d_loc[2][h_idx]], axis=1)
+        cos = np.abs(d_hit[np.arange(h_idx.size), axis]).astype(np.float64)
+        ray, box, t = ray[h_idx], box[h_idx], tn.astype(np.float64)
+        # Several boxes may hit one ray in this block: keep the nearest (sort by ray, then range).
+        srt = np.lexsort((t, ray))
+        ray, box, t, cos = ray[srt], box[srt], t[srt], cos[srt]
+        first = np.ones(ray.size, bool)
+        first[1:] = ray[1:] != ray[:-1]
+        ray, box, t, cos = ray[first], box[first], t[first], cos[first]
+        best_t[ray], best_box[ray], best_cos[ray] = t, box, cos
+
     for lidar in range(rays.origins_m.shape[0]):
         o = rays.origins_m[lidar]
         # The exact distance from the sensor to each box: no ray can hit the box nearer than this.
         sensor_local = np.einsum("nij,nj->ni", rt, o[None, :] - boxes.centers_m)
         dist_lo = np.linalg.norm(np.maximum(np.abs(sensor_local) - 0.5 * boxes.sizes_m, 0.0), axis=1)
+        o_local = sensor_local.astype(np.float32)
+        win = _windows(rays, lidar, boxes, min_range_m, max_range_m)
+        counts = win.counts
         order = np.argsort(dist_lo, kind="stable")
-        ray_all, box_sorted = _candidate_pairs(rays, lidar, boxes.subset(order), min_range_m, max_range_m)
-        box_all = order[box_sorted]
-        o_local = np.einsum("nij,nj->ni", rt, o[None, :] - boxes.centers_m).astype(np.float32)
+        order = order[counts[order] > 0]
+        ray_all, box_all = _expand(rays, lidar, win, order)
         for s in range(0, ray_all.size, block_pairs):
-            ray, box = ray_all[s : s + block_pairs], box_all[s : s + block_pairs]
-            live = best_t[ray] > dist_lo[box]
-            ray, box = ray[live], box[live]
-            if ray.size == 0:
-                continue
-            dr = dirs32[ray]
-            if yaw_only:
-                # Box axes: (c, s, 0), (-s, c, 0), (0, 0, 1) in the frame: 2 gathers instead of 9.
-                cb, sb = cos_yaw[box], sin_yaw[box]
-                d_loc = (cb * dr[:, 0] + sb * dr[:, 1], cb * dr[:, 1] - sb * dr[:, 0], dr[:, 2])
-            else:
-                m = rt32[box]
-                d_loc = tuple(
-                    m[:, 3 * a] * dr[:, 0] + m[:, 3 * a + 1] * dr[:, 1] + m[:, 3 * a + 2] * dr[:, 2]
-                    for a in range(3)
-                )
-            ob, hb = o_local[box], half[box]
-            lo_t, hi_t = [], []
-            for a in range(3):
-                # The slab |x_a| <= half_a along box axis a.
-                da = d_loc[a]
-                inv = np.float32(1.0) / np.where(np.abs(da) < 1e-12, np.float32(1e-12), da)
-                t1 = (-hb[:, a] - ob[:, a]) * inv
-                t2 = (hb[:, a] - ob[:, a]) * inv
-                lo_t.append(np.minimum(t1, t2))
-                hi_t.append(np.maximum(t1, t2))
-            t_near = np.maximum(np.maximum(lo_t[0], lo_t[1]), lo_t[2])
-            t_far = np.minimum(np.minimum(hi_t[0], hi_t[1]), hi_t[2])
-            hit = (t_near <= t_far) & (t_near >= min_range_m) & (t_near <= max_range_m)
-            hit &= t_near < best_t[ray]
-            if not hit.any():
-                continue
-            h_idx = np.flatnonzero(hit)
-            tn = t_near[h_idx]
-            # Incidence: the direction component along the entry face's axis (the slab with the max).
-            axis = np.where(lo_t[0][h_idx] == tn, 0, np.where(lo_t[1][h_idx] == tn, 1, 2))
-            d_hit = np.stack([d_loc[0][h_idx], d_loc[1][h_idx], d_loc[2][h_idx]], axis=1)
-            cos = np.abs(d_hit[np.arange(h_idx.size), axis]).astype(np.float64)
-            ray, box, t = ray[h_idx], box[h_idx], tn.astype(np.float64)
-            # Several boxes may hit one ray in this block: keep the nearest (sort by ray, then range).
-            srt = np.lexsort((t, ray))
-            ray, box, t, cos = ray[srt], box[srt], t[srt], cos[srt]
-            first = np.ones(ray.size, bool)
-            first[1:] = ray[1:] != ray[:-1]
-            ray, box, t, cos = ray[first], box[first], t[first], cos[first]
-            best_t[ray], best_box[ray], best_cos[ray] = t, box, cos
+            slab(ray_all[s : s + block_pairs], box_all[s : s + block_pairs], o_local, dist_lo)
     return BoxHits(np.where(best_box >= 0, best_t, np.inf), best_box, best_cos)
