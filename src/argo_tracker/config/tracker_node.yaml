@@ -47,6 +47,7 @@ tracker_node:
     detection.min_volume_m3: 0.1
     detection.max_volume_m3: 60.0
     detection.merge_distance_m: 3.0
+    detection.merge_max_length_m: 6.3
     detection.tall_cap_m: 3.0
     detection.max_tall_fraction: 0.3
     detection.complete_hidden_side: true
@@ -56,6 +57,7 @@ tracker_node:
     association.max_coast_frames: 5
     association.min_hits: 2
     association.report_coasting: true
+    association.suppress_births_in_tracks: true
     motion.model: cv
     motion.process_accel_std_mps2: 2.0
     motion.measurement_pos_std_m: 0.4

@@ -65,6 +65,8 @@ class DetectionConfig:
     max_volume_m3: float = 60.0
     #: Segments closer than this (bounding-box centres) merge when the union still fits a vehicle.
     merge_distance_m: float = 3.0
+    #: ... and the union's length must not exceed this (two cars bumper to bumper stay apart).
+    merge_max_length_m: float = 6.3
     #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
     #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
     #: cells is dropped (1.0 disables the test).
@@ -87,6 +89,9 @@ class AssociationConfig:
     min_hits: int = 2
     #: Report tracks while they coast on their motion model.
     report_coasting: bool = True
+    #: An unmatched detection inside an existing track's box footprint is a fragment of that car:
+    #: it starts no new track.
+    suppress_births_in_tracks: bool = True
 
 
 @dataclass
@@ -232,6 +237,7 @@ DESCRIPTIONS: dict[str, str] = {
     "detection.min_volume_m3": "vehicle gate: min rectangle x height volume (m^3)",
     "detection.max_volume_m3": "vehicle gate: max volume (m^3)",
     "detection.merge_distance_m": "merge segments closer than this when the union fits a vehicle (m)",
+    "detection.merge_max_length_m": "max length of a merged segment (m)",
     "detection.tall_cap_m": "points between the height cap and this mark tall structures (m)",
     "detection.max_tall_fraction": "drop segments with more of their points under tall structures (1 = off)",
     "detection.complete_hidden_side": "complete single-face segments towards the box on the hidden side",
@@ -241,6 +247,7 @@ DESCRIPTIONS: dict[str, str] = {
     "association.max_coast_frames": "unmatched tracks coast this many sweeps before removal",
     "association.min_hits": "report a track once it has this many detections",
     "association.report_coasting": "report tracks while they coast",
+    "association.suppress_births_in_tracks": "no new track from a detection inside an existing track's box",
     "motion.model": "cv (constant velocity) | static",
     "motion.process_accel_std_mps2": "Kalman process noise: acceleration std (m/s^2)",
     "motion.measurement_pos_std_m": "Kalman measurement noise: position std (m)",

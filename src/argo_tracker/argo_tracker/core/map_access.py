@@ -211,19 +211,12 @@ def grid_centers(center_xy: NDArrayFloat, size_m: float, resolution_m: float) ->
 def tile_from_argoverse_map(
     argo_map: Any, city_name: str | None, center_xy: NDArrayFloat, size_m: float, resolution_m: float
 ) -> MapTile:
-    """A tile from an ``argo_map_server.core.ArgoverseMap``: its ``get_local_map`` rasters when it
-    has them, else the contract's batched point queries on the tile's cell centres."""
+    """A tile from an ``argo_map_server.core.ArgoverseMap`` by the map API's batched point queries
+    on the tile's cell centres (exactly the answers of ``get_raster_layer_points_boolean`` /
+    ``get_ground_height_at_xy``; the map server's resampled ``get_local_map`` rasters differ at
+    cell edges, which showed as extra false positives on the real AV2 sweeps)."""
     centres, n = grid_centers(center_xy, size_m, resolution_m)
     kw = {} if city_name is None else {"city_name": city_name}
-    local = getattr(argo_map, "get_local_map", None)
-    if callable(local):
-        try:
-            r = local(np.asarray(center_xy, dtype=np.float64)[:2], float(size_m), float(resolution_m), **kw)
-            return MapTile(r.origin_xy, float(r.resolution_m), r.driveable, r.roi, r.ground_height)
-        except (AttributeError, TypeError):
-            pass  # an older map API: fall back to point queries
-        except Exception as exc:
-            raise MapUnavailableError(f"local map at {center_xy} failed: {exc}") from exc
     try:
         drive = np.asarray(
             argo_map.get_raster_layer_points_boolean(centres, "driveable_area", **kw), dtype=bool

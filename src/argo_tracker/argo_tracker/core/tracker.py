@@ -90,6 +90,21 @@ def _transform(t: SE3, p: NDArrayFloat) -> NDArrayFloat:
     return out
 
 
+def _inside_track_boxes(
+    xy: NDArrayFloat, tracks: list[Track], box_size_m: tuple[float, float, float]
+) -> np.ndarray:
+    """(K,) bool: detections inside some track's predefined box footprint (a fragment of that car,
+    not a new one; a car in the next lane or the next parking bay lies outside)."""
+    t_xy = np.array([tr.xy for tr in tracks])
+    yaw = np.array([tr.yaw_rad for tr in tracks])
+    d = np.asarray(xy)[:, None, :] - t_xy[None, :, :]  # (K, T, 2)
+    c, s = np.cos(yaw), np.sin(yaw)
+    along = d[..., 0] * c + d[..., 1] * s
+    across = -d[..., 0] * s + d[..., 1] * c
+    inside = (np.abs(along) <= 0.5 * box_size_m[0] + 0.3) & (np.abs(across) <= 0.5 * box_size_m[1])
+    return inside.any(axis=1)
+
+
 class Tracker:
     """Map-aided LiDAR vehicle tracker (the Argoverse paper's baseline)."""
 
@@ -213,7 +228,7 @@ class Tracker:
             p_city,
             labels,
             cfg.detection.merge_distance_m,
-            cfg.detection.max_length_m,
+            cfg.detection.merge_max_length_m,
             cfg.detection.max_width_m,
         )
         dets = detect_vehicles(p_city, labels, ground_z, cfg.detection, city_SE3_egovehicle.translation[:2])
@@ -280,6 +295,8 @@ class Tracker:
         self.tracks = [self.tracks[k] for k in alive]
         points_yaw, num_points = points_yaw[alive], num_points[alive]
         new = assoc.unmatched_detections
+        if cfg.association.suppress_births_in_tracks and len(new) and self.tracks:
+            new = new[~_inside_track_boxes(dets.center_m[new, :2], self.tracks, cfg.detection.box_size_m)]
         for j in new:
             kf = motion.make_kalman_filter(
                 dets.center_m[j, :2],
