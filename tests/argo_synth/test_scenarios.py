@@ -308,3 +308,43 @@ def test_write_procedural_log_is_the_embedded_default(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "town" / "city_info.json").read_text())["procedural"] is True
     m = ArgoverseMap.load(tmp_path / "town" / "map")
     assert m.city_names == ["SYN"] and len(m.lane_segments()) == len(build_town(2).lanes)
+
+
+class _LanesOnlyMap:
+    """A map of the ArgoverseMap contract with lanes but no raster layer (MissingLayerError)."""
+
+    city_names = ["PIT"]
+
+    def __init__(self) -> None:
+        from types import SimpleNamespace
+
+        self._lanes = {
+            1: SimpleNamespace(centerline=np.stack([np.linspace(-50, 50, 11), np.zeros(11)], axis=1))
+        }
+
+    def lane_segments(self, city_name: str | None = None) -> dict:
+        return self._lanes
+
+    def get_raster_layer_points_boolean(
+        self, points: np.ndarray, layer: str, *, city_name: str | None = None
+    ):
+        from argo_map_server.core import MissingLayerError
+
+        raise MissingLayerError(layer, "PIT")
+
+    def get_ground_height_at_xy(self, points: np.ndarray, *, city_name: str | None = None) -> np.ndarray:
+        return np.full(len(points), np.nan)
+
+    def get_lane_direction(self, points: np.ndarray, *, city_name: str | None = None):
+        return np.tile([1.0, 0.0], (len(points), 1)), np.ones(len(points))
+
+
+def test_map_without_rasters_falls_back_to_the_lanes() -> None:
+    from argo_synth.core.mapview import MapView
+
+    view = MapView(_LanesOnlyMap())
+    assert not view.has_rasters and view.city_name == "PIT"
+    pts = np.array([[0.0, 0.0], [10.0, 1.8], [10.0, 2.5], [10.0, 6.5], [10.0, 7.5], [80.0, 0.0]])
+    assert view.driveable(pts).tolist() == [True, True, False, False, False, False]
+    assert view.roi(pts).tolist() == [True, True, True, True, False, False]  # 1.9 m + 5 m
+    assert np.all(np.isnan(view.ground_height(pts)))

@@ -1,10 +1,11 @@
 """What the synthesizer asks of a map, behind one small interface.
 
 ``MapView`` wraps an ``argo_map_server.core.ArgoverseMap`` (AV1 vector map, AV2 log map, or the
-AV1 centerline npz). Where the map has no raster layers (the centerline npz has neither driveable
-area nor ground height), the driveable area is the set of points within half a lane width of a
-centerline (the AV1 convention of hallucinated lane polygons) and the region of interest is that
-area grown by 5 m, so labelling still follows the AV1 rule. ``PolygonMapView`` serves the
+AV1 centerline npz, for which the map server hallucinates the driveable area from the lanes and
+has no ground height). Where a map has no driveable-area layer at all (``MissingLayerError``), the
+driveable area is the set of points within half a lane width of a centerline (the AV1 convention
+of hallucinated lane polygons) and the region of interest is that area grown by 5 m, so labelling
+still follows the AV1 rule. ``PolygonMapView`` serves the
 procedural town straight from its shapely geometry and analytic ground.
 """
 
@@ -104,11 +105,8 @@ class MapView:
         self.has_rasters = self._probe_rasters()
 
     def _call(self, name: str, *args: Any) -> Any:
-        fn = getattr(self.map, name)
-        try:
-            return fn(*args, city_name=self.city_name)
-        except TypeError:
-            return fn(*args)
+        """``argo_map.<name>(*args, city_name=<this city>)`` (every query of the map API takes it)."""
+        return getattr(self.map, name)(*args, city_name=self.city_name)
 
     def centerlines(self) -> list[NDArrayFloat]:
         segs = self._call("lane_segments")
@@ -144,13 +142,8 @@ class MapView:
         return np.asarray(self.index.distance(pts)[0] <= 0.5 * self.lane_width_m + ROI_DILATION_M, bool)
 
     def lane_direction(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-        pts = _xy(xy)
-        try:
-            dirs, conf = self._call("get_lane_direction", pts)
-            return np.asarray(dirs, np.float64).reshape(-1, 2), np.asarray(conf, np.float64).reshape(-1)
-        except (AttributeError, NotImplementedError):
-            d, i = self.index.distance(pts)
-            return self.index.tangents[i], np.exp(-0.5 * (d / self.lane_width_m) ** 2)
+        dirs, conf = self._call("get_lane_direction", _xy(xy))
+        return np.asarray(dirs, np.float64).reshape(-1, 2), np.asarray(conf, np.float64).reshape(-1)
 
 
 class PolygonMapView:
