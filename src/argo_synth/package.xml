@@ -12,6 +12,10 @@
   <exec_depend>argo_log_player</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
