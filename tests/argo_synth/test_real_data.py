@@ -133,3 +133,25 @@ def test_av1_csv_on_the_real_centerlines(argoverse_data: Path, tmp_path: Path) -
     assert all(3.0 < o.size_m[0] < 6.0 and 1.4 < o.size_m[1] < 2.5 for o in cars)
     meta = json.loads((tmp_path / "log" / "synth_metadata.json").read_text())
     assert meta["ground"].startswith("plane")  # the centerline map has no ground height
+
+
+def test_av2_objects_the_real_lidar_saw_are_labelled(av2_run) -> None:
+    """Simulated visibility vs the real one: annotations with >= 5 real interior points in the ROI
+    should mostly get simulated returns too (the fake clutter must not bury real objects)."""
+    log_dir, m, sc, out, _, _ = av2_run
+    ann = feather.read_table(log_dir / "annotations.feather").to_pandas()
+    seen = total = 0
+    for f in sc.frames[:3]:
+        rows = ann[(ann.timestamp_ns == f.timestamp_ns) & (ann.num_interior_pts >= 5)]
+        city = f.city_SE3_egovehicle.transform_points(rows[["tx_m", "ty_m", "tz_m"]].to_numpy())
+        in_roi = m.get_raster_layer_points_boolean(city[:, :2], "roi")
+        blob = json.loads(
+            (
+                out / "per_sweep_annotations_amodal" / f"tracked_object_labels_{f.timestamp_ns}.json"
+            ).read_text()
+        )
+        labelled = {b["track_label_uuid"] for b in blob}
+        total += int(in_roi.sum())
+        seen += sum(u in labelled for u in rows.track_uuid[in_roi])
+    assert total > 50
+    assert seen / total > 0.85, (seen, total)
