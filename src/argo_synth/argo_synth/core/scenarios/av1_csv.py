@@ -4,8 +4,8 @@ Every track is resampled (linear interpolation, no extrapolation) at 10 Hz sweep
 the sequence, so irregular CSV stamps do not leak into the log. The ``AV`` track is the ego. Yaw
 follows the smoothed direction of motion; while an object is nearly static it keeps the yaw it had
 when moving, and a track that never moves takes the direction of the nearest lane. The CSV has no
-classes: a track that never exceeds walking speed and stays off the lanes is a pedestrian, every
-other track a vehicle. Sizes are per-class typical dimensions with seeded variation; objects stand
+classes: a track that walks (net 0.4–2 m/s, never faster than 2 m/s) mostly off the driveable area
+is a pedestrian, every other track a vehicle (static off-road tracks are mostly parked cars). Sizes are per-class typical dimensions with seeded variation; objects stand
 on the ground (map height, else the fallback plane).
 """
 
