@@ -156,7 +156,7 @@ class Tracker:
         else:
             on_drive = np.ones(len(idx), dtype=bool)
         roi_index = idx
-        timings["roi"] = (time.perf_counter() - t0) * 1e3
+        timings["roi"] = (time.perf_counter() - t0) * 1e3 - timings.get("map_fetch", 0.0)
 
         # 2. Ground ------------------------------------------------------------------------------
         t0 = time.perf_counter()
