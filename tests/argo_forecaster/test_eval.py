@@ -36,8 +36,10 @@ def straight_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_const_vel_json(straight_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "m.json"
-    assert main(["--data", str(straight_dir), "--method", "const_vel", "--k", "1", "6", "--split", "all",
-                 "--out", str(out), "--no-progress"]) == 0  # fmt: skip
+    with pytest.warns(UserWarning, match="training split is scored too"):
+        rc = main(["--data", str(straight_dir), "--method", "const_vel", "--k", "1", "6", "--split", "all",
+                   "--out", str(out), "--no-progress"])  # fmt: skip
+    assert rc == 0
     res = json.loads(out.read_text())
     assert res["method"] == "const_vel" and res["n_sequences"] == 40 and set(res["K"]) == {"1", "6"}
     assert set(res["K"]["1"]) == {"minADE", "minFDE", "DAC", "MR", "brier_minFDE"}
