@@ -22,7 +22,8 @@ When the map offers fewer candidates than wanted the remaining slots take the ne
 along the available ones (round robin, best-ranked centerline first), so K forecasts are always
 returned; with no candidate at all (off the lane graph) ``nn_map_prune`` answers (``nn`` when the map has
 no driveable area). Probabilities
-are proportional to ``1 / (1 + rank) · 1 / (distance + 0.1 m)``.
+are proportional to ``1 / (1 + rank) · 1 / (distance + 0.1 m)``. Forecast offsets stay within a
+lane corridor of each candidate (``LANE_CORRIDOR_M``).
 """
 
 from __future__ import annotations
@@ -184,6 +185,12 @@ class CurvilinearIndex:
         return cls.from_frames(full_a, full_o)
 
 
+#: forecast lateral offsets are clipped to +-this (or +-|o_last| when the agent is already further
+#: out): each candidate keeps its guesses in its lane corridor; other lanes have their own
+#: candidates. Chosen on a holdout of the train split (val untouched): DAC K=1 0.959 -> 0.972,
+#: minFDE unchanged (6.89 -> 6.87 m K=1, 3.21 -> 3.20 m K=6).
+LANE_CORRIDOR_M = 1.5
+
 #: a training trajectory's oracle frame is rejected when its arc length runs backwards by more
 #: than this per step, jumps forward more than MAX_STEP_M (60 m/s), or it strays MAX_OFFSET_M off
 MAX_BACKWARD_STEP_M = 1.0
@@ -311,6 +318,7 @@ class MapPriorNearestNeighbourForecaster:
         fallback_index: TrajectoryIndex,
         guesses: str = "one",
         max_candidates: int = 6,
+        offset_limit_m: float | None = LANE_CORRIDOR_M,
     ) -> None:
         if guesses not in ("one", "multi"):
             raise ValueError(f"guesses must be 'one' or 'multi', got {guesses!r}")
@@ -323,6 +331,7 @@ class MapPriorNearestNeighbourForecaster:
         )
         self.guesses = guesses
         self.max_candidates = max_candidates
+        self.offset_limit_m = offset_limit_m
         self._last: tuple[tuple[str, bytes], list[CandidateFrame]] | None = None
         self.name = "nn_map_prior_1g" if guesses == "one" else "nn_map_prior_mg"
 
@@ -353,6 +362,9 @@ class MapPriorNearestNeighbourForecaster:
             dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
             fa = a[-1] + self.index.future_da[idx]  # (m, PRED_LEN)
             fo = o[-1] + self.index.future_do[idx]
+            if self.offset_limit_m is not None:  # stay in the candidate's lane corridor
+                lim = max(self.offset_limit_m, abs(float(o[-1])))
+                fo = np.clip(fo, -lim, lim)
             xy = frame.from_curvilinear(fa.reshape(-1), fo.reshape(-1)).reshape(len(idx), PRED_LEN, 2)
             for j in range(len(idx)):
                 trajs.append(xy[j])
