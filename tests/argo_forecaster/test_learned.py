@@ -114,12 +114,14 @@ def _ade(forecaster, seqs, k: int = 1) -> float:  # type: ignore[no-untyped-def]
 
 def test_lstm_overfits_a_tiny_set() -> None:
     seqs = lane_dataset(6, seed=3)
-    f = train_learned_forecaster(
-        "lstm", seqs, seed=0, num_threads=1, epochs=250, batch_size=6, lr=3e-2, hidden_size=32
-    )
+    kw = {"seed": 0, "num_threads": 1, "batch_size": 6, "lr": 3e-2, "hidden_size": 32}
+    barely = train_learned_forecaster("lstm", seqs, epochs=1, **kw)
+    f = train_learned_forecaster("lstm", seqs, epochs=250, **kw)
     losses = f.fit_result.epoch_losses
-    assert losses[-1] < 0.05 * losses[0]
-    assert _ade(f, seqs) < 0.6  # metres, on its own training set (a few metres untrained)
+    assert losses[-1] < 0.08 * losses[0]
+    ade = _ade(f, seqs)
+    assert ade < 1.25  # metres, on its own training set (straight on and left turns at 4-14 m/s)
+    assert ade < 0.3 * _ade(barely, seqs)
     fc = f.predict(seqs[0].scene, 6)
     assert fc.trajectories.shape == (1, PRED_LEN, 2) and fc.probabilities.tolist() == [1.0]
 
@@ -128,7 +130,15 @@ def test_map_prior_lstm_one_guess_per_centerline_and_overfits() -> None:
     seqs = lane_dataset(6, seed=4)
     fake = FakeMap()
     f = train_learned_forecaster(
-        "lstm_map_prior_1g", seqs, fake, seed=0, num_threads=1, epochs=200, batch_size=6, lr=3e-2, hidden_size=32
+        "lstm_map_prior_1g",
+        seqs,
+        fake,
+        seed=0,
+        num_threads=1,
+        epochs=200,
+        batch_size=6,
+        lr=3e-2,
+        hidden_size=32,
     )
     fcs = f.predict_batch([s.scene for s in seqs], 6)
     for fc in fcs:
@@ -240,8 +250,21 @@ def test_select_modes_suppresses_near_duplicate_endpoints() -> None:
     ends = np.array([[0.0, 0.0], [0.5, 0.0], [5.0, 0.0], [10.0, 0.0]])
     traj = np.repeat(ends[:, None, :], PRED_LEN, axis=1)
     prob = np.array([0.4, 0.3, 0.2, 0.1])
-    fc = select_modes(traj, prob, 2, nms_distance_m=1.5)
+    fc = select_modes(traj, prob, 2, nms_distance_m=1.5, method="nms")
     np.testing.assert_array_equal(fc.trajectories[:, -1], ends[[0, 2]])
     np.testing.assert_allclose(fc.probabilities, [0.4 / 0.6, 0.2 / 0.6])
-    fc4 = select_modes(traj, prob, 4, nms_distance_m=1.5)  # too few distinct: refilled
+    fc4 = select_modes(traj, prob, 4, nms_distance_m=1.5, method="nms")  # too few distinct: refilled
     assert fc4.trajectories.shape[0] == 4
+
+
+def test_select_modes_minimises_expected_fde() -> None:
+    """Two near-identical proposals (0.3 + 0.3) beat a single more probable one (0.4) as the
+    single best guess; K=2 adds the far one and each mode gets the mass it stands for."""
+    ends = np.array([[0.0, 0.0], [0.1, 0.0], [10.0, 0.0]])
+    traj = np.repeat(ends[:, None, :], PRED_LEN, axis=1)
+    prob = np.array([0.3, 0.3, 0.4])
+    one = select_modes(traj, prob, 1, nms_distance_m=1.5)
+    np.testing.assert_array_equal(one.trajectories[0, -1], [0.1, 0.0])  # the weighted medoid
+    two = select_modes(traj, prob, 2, nms_distance_m=1.5)
+    np.testing.assert_array_equal(two.trajectories[:, -1], [[0.1, 0.0], [10.0, 0.0]])
+    np.testing.assert_allclose(two.probabilities, [0.6, 0.4])

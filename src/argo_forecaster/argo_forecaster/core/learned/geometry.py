@@ -140,3 +140,64 @@ def point_and_tangent_at(
     u = seg[j] / seg_len[j, None]
     pos = pts[j] + (a - cum[j])[:, None] * u
     return pos, u
+
+
+class PolylineBatch:
+    """Several polylines padded to one array, for (a, o) queries vectorised over all of them.
+
+    Padding repeats the last vertex (zero-length segments, never nearest); the first and last
+    real segments are extended to infinity as in :func:`to_frenet`.
+    """
+
+    def __init__(self, lines: list[NDArrayFloat]):
+        if not lines:
+            raise ValueError("PolylineBatch needs at least one polyline")
+        n_pts = np.array([ln.shape[0] for ln in lines])
+        if (n_pts < 2).any():
+            raise ValueError("every polyline needs at least 2 vertices")
+        m = int(n_pts.max())
+        pts = np.empty((len(lines), m, 2))
+        for i, ln in enumerate(lines):
+            pts[i, : ln.shape[0]] = ln[:, :2]
+            pts[i, ln.shape[0] :] = ln[-1, :2]
+        self.pts = pts
+        self.n_seg = n_pts - 1  # (L,)
+        seg = np.diff(pts, axis=1)  # (L, S, 2)
+        seg_len = np.linalg.norm(seg, axis=-1)
+        s_idx = np.arange(m - 1)[None, :]
+        self.real = s_idx < self.n_seg[:, None]  # (L, S)
+        self.seg_len = np.where(seg_len > 0, seg_len, 1e-9)
+        self.u = seg / self.seg_len[..., None]
+        self.cum = np.concatenate([np.zeros((len(lines), 1)), np.cumsum(seg_len, axis=1)], axis=1)  # (L, M)
+        lo = np.zeros_like(self.seg_len)
+        hi = self.seg_len.copy()
+        lo[:, 0] = -np.inf
+        hi[np.arange(len(lines)), self.n_seg - 1] = np.inf
+        self.lo, self.hi = lo, hi
+
+    def to_frenet(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+        """(a (L, N), o (L, N)) of points (N, 2) along every polyline."""
+        p0 = self.pts[:, :-1]  # (L, S, 2)
+        rel = xy[None, :, None, :] - p0[:, None, :, :]  # (L, N, S, 2)
+        t = np.einsum("lnsk,lsk->lns", rel, self.u)
+        tc = np.clip(t, self.lo[:, None, :], self.hi[:, None, :])
+        foot_rel = rel - tc[..., None] * self.u[:, None, :, :]
+        d2 = np.einsum("lnsk,lnsk->lns", foot_rel, foot_rel)
+        d2 = np.where(self.real[:, None, :], d2, np.inf)
+        j = np.argmin(d2, axis=2)  # (L, N)
+        li = np.arange(self.pts.shape[0])[:, None]
+        ni = np.arange(xy.shape[0])[None, :]
+        a = self.cum[li, j] + tc[li, ni, j]
+        r = rel[li, ni, j]  # (L, N, 2)
+        uj = self.u[li, j]
+        cross = uj[..., 0] * r[..., 1] - uj[..., 1] * r[..., 0]
+        return a, np.sign(cross) * np.sqrt(d2[li, ni, j])
+
+    def point_and_tangent_at(self, a: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+        """Positions and unit tangents (L, Q, 2) at arc lengths ``a`` (L, Q) of each polyline."""
+        j = (self.cum[:, None, 1:-1] <= a[:, :, None]).sum(axis=2)  # segment index (L, Q)
+        j = np.minimum(j, (self.n_seg - 1)[:, None])
+        li = np.arange(self.pts.shape[0])[:, None]
+        u = self.u[li, j]
+        pos = self.pts[li, j] + (a - self.cum[li, j])[..., None] * u
+        return pos, u

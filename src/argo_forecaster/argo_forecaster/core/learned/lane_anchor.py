@@ -7,14 +7,19 @@ frame: constant acceleration from the agent's current along-lane speed (speed fl
 i.e. the agent may stop), the lateral offset decaying towards the lane centre. They are
 evaluated at the sequence's own future timestamps (irregular in about half the CSVs).
 
-Model (~0.3 M parameters, CPU): MLP encoders of the agent history (agent-centric frame: last
+Model (~0.2 M parameters, CPU): MLP encoders of the agent history (agent-centric frame: last
 observed point at the origin, heading on +x), of the nearest neighbours (max-pooled) and of
-each lane (the agent's history in that lane's (a, o) frame + the lane's shape ahead), then a
-shared MLP per proposal giving a score and a residual trajectory (along / across the anchor's
-local tangent). Training (MultiPath-style): the proposal whose anchor is closest to the ground
-truth is the target of a cross-entropy over all proposals and of a smooth-L1 regression of its
-residual. Inference: the K highest-scoring refined proposals after non-maximum suppression of
-near-duplicate endpoints, probabilities the renormalised softmax scores.
+each lane (the agent's history in that lane's (a, o) frame + the lane's shape ahead), fused per
+lane with the context of all lanes, then a small head per proposal giving a score and a
+residual trajectory (along / across the anchor's local tangent). Training (winner-takes-all):
+the proposal whose refined trajectory is closest to the ground truth is regressed (smooth L1)
+and is the target of a cross-entropy over all proposals (``assign="anchor"``: the closest
+anchor, MultiPath-style). Inference: K modes chosen to minimise the expected final
+displacement error under the model's distribution (:func:`select_modes`), each with the
+probability mass of the proposals it stands for.
+
+Trained by ``argo-train-forecaster --model best`` on the AGENT tracks of the training split and
+on the other fully observed moving tracks of the same CSVs (:mod:`.augment`).
 """
 
 from __future__ import annotations
@@ -29,14 +34,7 @@ from torch import nn
 from argo_common.core.typing import NDArrayFloat
 from argo_forecaster.core.features import future_times_s, resample_uniform
 from argo_forecaster.core.learned.errors import MapRequiredError
-from argo_forecaster.core.learned.geometry import (
-    arc_lengths,
-    from_frame,
-    heading_from_history,
-    point_and_tangent_at,
-    to_frame,
-    to_frenet,
-)
+from argo_forecaster.core.learned.geometry import PolylineBatch, from_frame, heading_from_history, to_frame
 from argo_forecaster.core.learned.mapctx import CandidateCenterlineMap, candidate_centerlines
 from argo_forecaster.core.learned.social import align_others
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
@@ -54,17 +52,22 @@ class LaneAnchorHParams:
     accelerations_mps2: tuple[float, ...] = (-3.0, -1.2, 0.0, 0.8, 2.0)
     lateral_decay_s: float = 2.0
     n_neighbours: int = 8
-    hidden: int = 96
-    dropout: float = 0.1
-    epochs: int = 15
+    hidden: int = 128
+    dropout: float = 0.0
+    epochs: int = 25
     batch_size: int = 128
-    lr: float = 2e-3
+    lr: float = 3e-3
     weight_decay: float = 1e-4
     reg_weight: float = 1.0
     nms_distance_m: float = 1.5
     #: training target: the proposal whose refined trajectory ("prediction", winner-takes-all)
     #: or whose anchor ("anchor", MultiPath) is closest to the ground truth
     assign: str = "prediction"
+    #: > 0: the score is trained towards softmax(-endpoint error / soft_target_m) over the
+    #: proposals instead of the single winner
+    soft_target_m: float = 0.0
+    #: how K modes are picked from the scored proposals (see :func:`select_modes`)
+    selection: str = "expected_fde"
     augment_mirror: bool = False
 
     def __post_init__(self) -> None:
@@ -117,14 +120,17 @@ def _kinematic_lanes(obs_local: NDArrayFloat, t: NDArrayFloat) -> list[NDArrayFl
     return [straight, np.concatenate([back, fwd], axis=0)]
 
 
-def _along_speed(a: NDArrayFloat, t: NDArrayFloat) -> float:
-    """Least-squares slope of a(t) over the last second (>= 0)."""
+def _along_speed(a: NDArrayFloat, t: NDArrayFloat) -> NDArrayFloat:
+    """(L,) least-squares slopes (>= 0) of a(t) (L, T) over the last second."""
     sel = t >= t[-1] - 1.0 - 1e-6
     if sel.sum() < 2:
         sel = np.ones_like(t, dtype=bool)
-    tt, aa = t[sel] - t[sel].mean(), a[sel] - a[sel].mean()
+    tt = t[sel] - t[sel].mean()
     den = float(np.sum(tt * tt))
-    return max(float(np.sum(tt * aa) / den), 0.0) if den > 1e-9 else 0.0
+    if den <= 1e-9:
+        return np.zeros(a.shape[0])
+    aa = a[:, sel] - a[:, sel].mean(axis=1, keepdims=True)
+    return np.maximum(aa @ tt / den, 0.0)
 
 
 def scene_features(
@@ -136,7 +142,11 @@ def scene_features(
     angle = float(heading_from_history(obs[None])[0])
     o_, a_ = origin[None], np.array([angle])
     obs_l = to_frame(obs[None], o_, a_)[0]
-    lines = [to_frame(cl[None], o_, a_)[0] for cl in lines_city]
+    if lines_city:  # one transform for all lines
+        cat = to_frame(np.concatenate(lines_city)[None], o_, a_)[0]
+        lines = np.split(cat, np.cumsum([len(cl) for cl in lines_city])[:-1])
+    else:
+        lines = []
     others = align_others(scene)  # (N_o, T, 2), NaN when absent
     if others.shape[1] != obs.shape[0]:
         others = np.full((0, OBS_LEN, 2), np.nan)
@@ -197,31 +207,36 @@ def scene_features(
     anchor_feat = np.zeros((L, M, ANCHOR_DIM))
     acc = np.asarray(hp.accelerations_mps2)
     n_s = LANE_SAMPLES_M.shape[0]
-    for slot, line in zip(slots, all_lines):
-        cum = arc_lengths(line)
-        a, o = to_frenet(obs_l, line, cum)
-        a_last, o_last = a[-1], o[-1]
-        v0 = _along_speed(a, t_rel)
-        # speed profiles: constant acceleration, speed floored at 0
-        t_stop = np.where(acc < 0, v0 / np.maximum(-acc, 1e-6), np.inf)  # (M,)
-        te = np.minimum(tau[None, :], t_stop[:, None])  # (M, T)
-        s = v0 * te + 0.5 * acc[:, None] * te**2
-        query = np.concatenate([a_last + LANE_SAMPLES_M, (a_last + s).reshape(-1)])
-        pos, tan = point_and_tangent_at(query, line, cum)
-        shape_xy, pos, tan = pos[:n_s], pos[n_s:], tan[n_s:]
-        off = np.tile(o_last * np.exp(-tau / hp.lateral_decay_s), M)
-        pos = pos + off[:, None] * np.stack([-tan[:, 1], tan[:, 0]], axis=1)
-        lane_feat[slot, : 2 * OBS_LEN] = np.concatenate([(a - a_last) / POS_SCALE_M, o / 2.0])
-        lane_feat[slot, 2 * OBS_LEN : -2] = (shape_xy / POS_SCALE_M).reshape(-1)
-        lane_feat[slot, -2] = float(slot >= hp.n_candidates)
-        lane_feat[slot, -1] = (slot if slot < hp.n_candidates else 0) / max(hp.n_candidates, 1)
-        lane_mask[slot] = True
-        anchors[slot] = pos.reshape(M, PRED_LEN, 2)
-        tangents[slot] = tan.reshape(M, PRED_LEN, 2)
-        anchor_feat[slot, :, 0] = acc / 3.0
-        anchor_feat[slot, :, 1] = v0 / SPEED_SCALE_MPS
-        anchor_feat[slot, :, 2:4] = anchors[slot, :, -1] / (2 * POS_SCALE_M)
-        anchor_feat[slot, :, 4] = np.isfinite(t_stop) & (t_stop < tau[-1])
+    batch = PolylineBatch(all_lines)
+    slots_a = np.asarray(slots)
+    a_all, o_all = batch.to_frenet(obs_l)  # (n, T_obs)
+    a_last, o_last = a_all[:, -1], o_all[:, -1]
+    v0 = _along_speed(a_all, t_rel)  # (n,)
+    # speed profiles: constant acceleration, speed floored at 0
+    with np.errstate(divide="ignore"):
+        t_stop = np.where(acc[None, :] < 0, v0[:, None] / np.maximum(-acc[None, :], 1e-6), np.inf)  # (n, M)
+    te = np.minimum(tau[None, None, :], t_stop[..., None])  # (n, M, T)
+    s = v0[:, None, None] * te + 0.5 * acc[None, :, None] * te**2
+    query = np.concatenate(
+        [a_last[:, None] + LANE_SAMPLES_M[None, :], a_last[:, None] + s.reshape(len(slots), -1)], 1
+    )
+    pos, tan = batch.point_and_tangent_at(query)
+    shape_xy, pos, tan = pos[:, :n_s], pos[:, n_s:], tan[:, n_s:]
+    off = np.tile(o_last[:, None] * np.exp(-tau / hp.lateral_decay_s)[None, :], (1, M))  # (n, M*T)
+    pos = pos + off[..., None] * np.stack([-tan[..., 1], tan[..., 0]], axis=-1)
+    lane_feat[slots_a, : 2 * OBS_LEN] = np.concatenate(
+        [(a_all - a_last[:, None]) / POS_SCALE_M, o_all / 2.0], 1
+    )
+    lane_feat[slots_a, 2 * OBS_LEN : -2] = (shape_xy / POS_SCALE_M).reshape(len(slots), -1)
+    lane_feat[slots_a, -2] = (slots_a >= hp.n_candidates).astype(float)
+    lane_feat[slots_a, -1] = np.where(slots_a < hp.n_candidates, slots_a, 0) / max(hp.n_candidates, 1)
+    lane_mask[slots_a] = True
+    anchors[slots_a] = pos.reshape(len(slots), M, PRED_LEN, 2)
+    tangents[slots_a] = tan.reshape(len(slots), M, PRED_LEN, 2)
+    anchor_feat[slots_a, :, 0] = acc[None, :] / 3.0
+    anchor_feat[slots_a, :, 1] = v0[:, None] / SPEED_SCALE_MPS
+    anchor_feat[slots_a, :, 2:4] = anchors[slots_a, :, -1] / (2 * POS_SCALE_M)
+    anchor_feat[slots_a, :, 4] = np.isfinite(t_stop) & (t_stop < tau[-1])
     return {
         "hist": hist,
         "nbr": nbr,
@@ -391,7 +406,14 @@ class LaneAnchorForecaster:
             valid = b["lane_mask"][:, :, None].expand(-1, -1, M).reshape(bsz, L * M)
             ref = traj if hp.assign == "prediction" else b["anchors"].reshape(bsz, L * M, PRED_LEN, 2)
             target = _target_index(ref, valid, b["gt"])
-            cls = nn.functional.cross_entropy(logits, target)
+            if hp.soft_target_m > 0:  # soft targets: proposals ending near the truth share the credit
+                end_err = torch.linalg.norm(ref.detach()[:, :, -1] - b["gt"][:, None, -1], dim=-1)
+                q = torch.softmax(
+                    torch.where(valid, -end_err / hp.soft_target_m, torch.full_like(end_err, -1e9)), 1
+                )
+                cls = -(q * torch.log_softmax(logits, dim=1)).sum(dim=1).mean()
+            else:
+                cls = nn.functional.cross_entropy(logits, target)
             chosen = traj[torch.arange(bsz), target]
             reg = nn.functional.smooth_l1_loss(chosen, b["gt"], beta=1.0)
             return cls + hp.reg_weight * reg
@@ -423,29 +445,62 @@ class LaneAnchorForecaster:
         city = from_frame(traj.reshape(len(scenes), -1, 2), feats["origin"], feats["angle"]).reshape(
             traj.shape
         )
-        return [select_modes(city[i], prob[i], k, self.hparams.nms_distance_m) for i in range(len(scenes))]
+        hp = self.hparams
+        return [
+            select_modes(city[i], prob[i], k, hp.nms_distance_m, hp.selection) for i in range(len(scenes))
+        ]
 
     def predict(self, scene: ObservedScene, k: int) -> Forecast:
         return self.predict_batch([scene], k)[0]
 
 
-def select_modes(traj: NDArrayFloat, prob: NDArrayFloat, k: int, nms_distance_m: float) -> Forecast:
-    """The ``k`` most probable proposals (P, T, 2) whose endpoints are ``nms_distance_m`` apart
-    (relaxed when too few survive); probabilities renormalised over the kept ones."""
-    order = np.argsort(-prob, kind="stable")
-    order = order[prob[order] > 0]
-    kept: list[int] = []
-    ends = traj[:, -1]
-    for j in order:
-        if len(kept) == k:
-            break
-        if all(np.linalg.norm(ends[j] - ends[i]) >= nms_distance_m for i in kept):
-            kept.append(int(j))
-    for j in order:  # fewer distinct modes than k: fill with the next best
-        if len(kept) == k:
-            break
-        if int(j) not in kept:
-            kept.append(int(j))
-    p = prob[kept]
-    p = p / p.sum() if p.sum() > 0 else np.full(len(kept), 1.0 / len(kept))
-    return Forecast(traj[kept], p)
+def select_modes(
+    traj: NDArrayFloat, prob: NDArrayFloat, k: int, nms_distance_m: float, method: str = "expected_fde"
+) -> Forecast:
+    """``k`` of the proposals (P, T, 2) with their probabilities (P,).
+
+    ``"expected_fde"``: greedily the set that minimises the expected final displacement error
+    under the model's own distribution, E_i[min_j |end_i - end_j|] (weights ``prob``); the
+    first pick is the probability-weighted medoid of the endpoints (the best single guess for
+    minFDE), each mode then gets the probability mass of the proposals nearest to it.
+    ``"nms"``: the most probable proposals whose endpoints are ``nms_distance_m`` apart
+    (refilled with the next best when too few survive), probabilities renormalised.
+    Either way the result is ordered most probable first.
+    """
+    valid = np.flatnonzero(prob > 0)
+    k = min(k, valid.size)
+    ends = traj[valid, -1]
+    p = prob[valid] / prob[valid].sum()
+    if method == "expected_fde":
+        d = np.linalg.norm(ends[:, None, :] - ends[None, :, :], axis=-1)  # (P, P)
+        current = np.full(valid.size, np.inf)
+        kept: list[int] = []
+        for _ in range(k):
+            cost = (np.minimum(current[:, None], d) * p[:, None]).sum(axis=0)  # per candidate j
+            cost[kept] = np.inf
+            j = int(np.argmin(cost))
+            kept.append(j)
+            current = np.minimum(current, d[:, j])
+        owner = np.argmin(d[:, kept], axis=1)
+        mass = np.bincount(owner, weights=p, minlength=len(kept))
+    elif method == "nms":
+        order = np.argsort(-p, kind="stable")
+        kept = []
+        for j in order:
+            if len(kept) == k:
+                break
+            if all(np.linalg.norm(ends[j] - ends[i]) >= nms_distance_m for i in kept):
+                kept.append(int(j))
+        for j in order:
+            if len(kept) == k:
+                break
+            if int(j) not in kept:
+                kept.append(int(j))
+        mass = p[kept]
+    else:
+        raise ValueError(f"unknown mode selection {method!r} (expected_fde | nms)")
+    probs: NDArrayFloat = np.asarray(mass, dtype=np.float64)
+    probs = probs / probs.sum() if probs.sum() > 0 else np.full(len(kept), 1.0 / len(kept))
+    order = np.argsort(-probs, kind="stable")
+    idx = valid[np.asarray(kept)[order]]
+    return Forecast(traj[idx], probs[order])
