@@ -268,3 +268,23 @@ def test_select_modes_minimises_expected_fde() -> None:
     two = select_modes(traj, prob, 2, nms_distance_m=1.5)
     np.testing.assert_array_equal(two.trajectories[:, -1], [[0.1, 0.0], [10.0, 0.0]])
     np.testing.assert_allclose(two.probabilities, [0.6, 0.4])
+
+
+def test_live_tracks_with_short_irregular_histories_are_forecast() -> None:
+    """The node hands over tracks with fewer than 20 points at their own stamps."""
+    seqs = lane_dataset(4, seed=13)
+    full = seqs[0].scene
+    keep = np.array([0, 3, 7, 10, 12, 15, 18, 19])  # 8 points, irregular steps
+    live = ObservedScene(
+        "live",
+        "PIT",
+        Track("a", "VEHICLE", full.agent.timestamps_s[keep], full.agent.xy[keep]),
+        full.others,
+        None,  # live: no future stamps, 0.1 s steps
+    )
+    for name in LEARNED_METHOD_NAMES:
+        f = train_learned_forecaster(name, seqs, FakeMap(), seed=0, num_threads=1, epochs=1)
+        fc = f.predict(live, 6)
+        assert fc.trajectories.shape[1:] == (PRED_LEN, 2) and np.isfinite(fc.trajectories).all()
+        # forecasts start near the last observed point (within 3 s of travel at 14 m/s)
+        assert np.linalg.norm(fc.trajectories[:, 0] - full.agent.xy[-1], axis=1).max() < 45.0

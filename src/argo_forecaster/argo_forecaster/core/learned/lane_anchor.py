@@ -32,10 +32,11 @@ import torch
 from torch import nn
 
 from argo_common.core.typing import NDArrayFloat
-from argo_forecaster.core.features import future_times_s, resample_uniform
+from argo_forecaster.core.features import future_times_s
 from argo_forecaster.core.learned.errors import MapRequiredError
 from argo_forecaster.core.learned.geometry import PolylineBatch, from_frame, heading_from_history, to_frame
 from argo_forecaster.core.learned.mapctx import CandidateCenterlineMap, candidate_centerlines
+from argo_forecaster.core.learned.scene import fixed_length_scene
 from argo_forecaster.core.learned.social import align_others
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
@@ -89,14 +90,6 @@ ANCHOR_DIM = 5  # acceleration, v0, end point (x, y), stop flag
 
 
 # --- features (numpy, per scene; every array in the agent frame) ------------------------------
-def _obs(scene: ObservedScene) -> tuple[NDArrayFloat, NDArrayFloat]:
-    ts, xy = scene.agent.timestamps_s, scene.agent.xy
-    if xy.shape[0] == OBS_LEN:
-        return ts, xy
-    xy = resample_uniform(ts, xy, OBS_LEN)
-    return ts[-1] - 0.1 * np.arange(OBS_LEN - 1, -1, -1), xy
-
-
 def _kinematic_lanes(obs_local: NDArrayFloat, t: NDArrayFloat) -> list[NDArrayFloat]:
     """Straight line along +x and the constant-turn-rate arc of the last second (agent frame)."""
     s = np.linspace(-60.0, 120.0, 91)
@@ -137,7 +130,8 @@ def scene_features(
     scene: ObservedScene, lines_city: list[NDArrayFloat], hp: LaneAnchorHParams, mirror: bool = False
 ) -> dict[str, Any]:
     """The model inputs of one scene (see the module docstring); ``mirror`` flips y (augmentation)."""
-    ts, obs = _obs(scene)
+    scene = fixed_length_scene(scene)
+    ts, obs = scene.agent.timestamps_s, scene.agent.xy
     origin = obs[-1].copy()
     angle = float(heading_from_history(obs[None])[0])
     o_, a_ = origin[None], np.array([angle])

@@ -26,6 +26,7 @@ from torch import nn
 from argo_common.core.typing import NDArrayFloat
 from argo_forecaster.core.learned.geometry import from_frame, from_frenet, paper_frame, to_frame, to_frenet
 from argo_forecaster.core.learned.mapctx import CandidateCenterlineMap, candidate_centerlines, oracle_index
+from argo_forecaster.core.learned.scene import fixed_length_scene
 from argo_forecaster.core.learned.social import scene_social_features
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
@@ -100,16 +101,12 @@ class Standardizer:
 
 
 # --- features -------------------------------------------------------------------------------
-def _obs_array(scenes: list[ObservedScene]) -> NDArrayFloat:
-    xy = np.stack([s.agent.xy[-OBS_LEN:] for s in scenes]) if scenes else np.empty((0, OBS_LEN, 2))
-    if xy.shape[1] != OBS_LEN:
-        raise ValueError(f"the LSTM baselines need {OBS_LEN} observed points, got {xy.shape[1]}")
-    return xy
-
-
 def xy_features(scenes: list[ObservedScene], social: bool) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
-    """(inputs (N, T_obs, 2|5), origin (N, 2), angle (N,)) in the paper's normalised frame."""
-    obs = _obs_array(scenes)
+    """(inputs (N, T_obs, 2|5), origin (N, 2), angle (N,)) in the paper's normalised frame.
+
+    Histories other than OBS_LEN points (live tracks) are resampled to OBS_LEN at 0.1 s."""
+    scenes = [fixed_length_scene(s) for s in scenes]
+    obs = np.stack([s.agent.xy for s in scenes]) if scenes else np.empty((0, OBS_LEN, 2))
     origin, angle = paper_frame(obs)
     x = to_frame(obs, origin, angle)
     if social:
@@ -262,6 +259,7 @@ class MapPriorLstmForecaster(_LstmBase):
         feats: list[NDArrayFloat] = []
         a0s: list[float] = []
         for s in scenes:
+            s = fixed_length_scene(s)
             lines = self._lines(s)[: max(k, 1)]
             per_scene.append(lines)
             for line in lines:
