@@ -53,7 +53,7 @@ tracker_node:
     detection.complete_hidden_side: true
     detection.single_face_max_width_m: 0.35
     detection.box_size_m: [4.5, 1.9, 1.6]
-    association.gate_m: 2.5
+    association.gate_m: 3.5
     association.max_coast_frames: 5
     association.min_hits: 2
     association.report_coasting: true
@@ -66,6 +66,7 @@ tracker_node:
     motion.icp_iterations: 6
     motion.icp_max_points: 40
     motion.icp_max_correspondence_m: 1.0
+    motion.icp_min_width_m: 0.0
     motion.max_speed_mps: 35.0
     orientation.lane_snap: true
     orientation.lane_snap_max_points: 600

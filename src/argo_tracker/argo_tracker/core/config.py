@@ -83,7 +83,7 @@ class DetectionConfig:
 
 @dataclass
 class AssociationConfig:
-    gate_m: float = 2.5
+    gate_m: float = 3.5
     max_coast_frames: int = 5
     #: A track is reported once it has this many hits (1: report at birth).
     min_hits: int = 2
@@ -105,6 +105,8 @@ class MotionConfig:
     icp_iterations: int = 6
     icp_max_points: int = 40
     icp_max_correspondence_m: float = 1.0
+    #: ICP velocities only from segments at least this wide (an L-shape, not a single face).
+    icp_min_width_m: float = 0.0
     max_speed_mps: float = 35.0
 
 
@@ -257,6 +259,7 @@ DESCRIPTIONS: dict[str, str] = {
     "motion.icp_max_points": "ICP subsamples each segment to this many points",
     "motion.icp_max_correspondence_m": "ICP correspondence radius (m)",
     "motion.max_speed_mps": "reject ICP velocities above this (m/s)",
+    "motion.icp_min_width_m": "use ICP velocities only from segments at least this wide (m)",
     "orientation.lane_snap": "snap headings to the lane direction (paper)",
     "orientation.lane_snap_max_points": "snap only segments with at most this many points",
     "orientation.lane_snap_min_confidence": "snap only when the lane-direction confidence is at least this",

@@ -270,11 +270,14 @@ class Tracker:
                 tr = self.tracks[i]
                 gap_s = max((timestamp_ns - tr.last_seen_ns) * 1e-9, 1e-3)
                 v = shift[k] / gap_s
-                if (
+                # A single face (a line of points) slides along itself: ICP cannot see that motion.
+                well_posed = dets.extent_m[matched_d[k], 1] >= mc.icp_min_width_m
+                ok = (
                     res.inlier_fraction[k] >= 0.5
                     and res.rmse_m[k] <= 0.35
                     and np.hypot(*v) <= mc.max_speed_mps
-                ):
+                )
+                if ok and well_posed:
                     velocities[k] = v
         for k, (i, j) in enumerate(zip(matched_t, matched_d)):
             tr = self.tracks[i]
