@@ -129,6 +129,9 @@ def test_forecasts_for_a_replayed_csv(argoverse_data: Path, train_dir: Path, ros
         assert wait_for(got_agent, 15.0)
         msg = next(m for m in reversed(listener.forecasts) if any(f.track_id == agent for f in m.forecasts))
         assert msg.method == "nn_map_prune" and msg.header.frame_id == "map"
+        # every forecast carries the exact stamp of an input frame (latency is matched by stamp)
+        sent = {ns for ns, _ in frames}
+        assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec in sent for m in listener.forecasts)
         fc = next(f for f in msg.forecasts if f.track_id == agent)
         assert len(fc.trajectories) == 6
         probs = np.array([t.probability for t in fc.trajectories])

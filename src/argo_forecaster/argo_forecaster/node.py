@@ -234,6 +234,7 @@ class ForecasterNode(Node):
         self._new_data = False
         self.n_published = 0
         self.last_forecast_ms = 0.0
+        self._newest_ns: int | None = None
         data_group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(
             TrackedObjectArray,
@@ -281,10 +282,14 @@ class ForecasterNode(Node):
                     )
                     return
                 xyz = parent_SE3_frame.transform_points(xyz)
+            stamp_ns = time_to_ns(msg.header.stamp)
             with self._lock:
                 if self.histories.update(stamp_s, ids, labels, xyz, oids):
                     self.get_logger().info("clock jumped backwards: track histories reset")
                     self.tf.clear()
+                    self._newest_ns = None
+                # the exact input stamp, so a forecast carries the stamp of the sweep it used
+                self._newest_ns = stamp_ns if self._newest_ns is None else max(self._newest_ns, stamp_ns)
                 self._new_data = True
         except (ValueError, IndexError) as exc:
             self.get_logger().error(f"bad TrackedObjectArray dropped: {exc}", throttle_duration_sec=5.0)
@@ -296,7 +301,8 @@ class ForecasterNode(Node):
             self._new_data = False
             scenes = self.histories.scenes(self.city_name)
             newest = self.histories.newest_s
-        if not scenes or newest is None:
+            newest_ns = self._newest_ns
+        if not scenes or newest is None or newest_ns is None:
             return
         if self.forecaster is None:
             try:
@@ -329,7 +335,7 @@ class ForecasterNode(Node):
                 continue
             out.append(forecast_to_msg(tid, oid, label, fc.top_k(self.k), z, TIME_STEP_S))
         self.last_forecast_ms = (time.perf_counter() - t0) * 1000.0
-        msg = forecast_array_msg(round(newest * 1e9), self.tf.parent, self.method, out)
+        msg = forecast_array_msg(newest_ns, self.tf.parent, self.method, out)
         self.pub.publish(msg)
         self.markers.publish(forecasts_to_markers(msg))
         self.n_published += 1
