@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import record  # bench/_results.py
 
 from argo_common.core.data import argoverse_data_dir
 from argo_forecaster.core.data import load_split
@@ -38,6 +39,8 @@ def _stats(name: str, times_s: list[tuple[float, float]], unit: str) -> None:
         f"{np.percentile(wall, 90):7.3f} ms | cpu median {statistics.median(cpu):7.3f} mean {cpu.mean():7.3f} ms"
         f"  ({len(wall)} {unit})"
     )
+    record("forecaster", f"{name}: wall median", statistics.median(wall), "ms", f"per {unit[:-1]}")
+    record("forecaster", f"{name}: CPU median", statistics.median(cpu), "ms", f"per {unit[:-1]}")
 
 
 class _Timer:

@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from _results import record  # bench/_results.py: prints and collects figures
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_log_player import build_log
 
@@ -52,6 +54,7 @@ def main() -> None:
             print(
                 f"log2bag {storage:>7}: {r.messages} messages, {r.payload_bytes / 1e6:.0f} MB in {r.wall_s:.2f} s = {r.mb_per_s:.0f} MB/s"
             )
+            record("log2bag", f"argo-log2bag {storage}", r.mb_per_s, "MB/s")
 
         log = open_log(log_dir)
         sel, _ = select_streams(log, ["all"])
@@ -85,6 +88,7 @@ def main() -> None:
         print(
             f"rosbags MCAP writer alone (pre-serialized): {total / 1e6:.0f} MB in {dt:.2f} s = {total / 1e6 / dt:.0f} MB/s"
         )
+        record("log2bag", "rosbags MCAP writer alone", total / 1e6 / dt, "MB/s")
     finally:
         shutil.rmtree(out_root, ignore_errors=True)
         if not args.keep:

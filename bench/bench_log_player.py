@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import record  # bench/_results.py: prints and collects figures
 
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO / "config" / "fastdds_loopback.xml"))
@@ -231,6 +232,10 @@ def replay(
         f"({rbytes / 1e6:.0f} MB; best effort: it drops what it cannot take)\n"
         f"  reader thread busy {s.prepare_s:.2f} s, publish calls {s.publish_s:.2f} s; load avg at start {load0:.1f}"
     )
+    key = label + (f", SCHED_FIFO {priority}" if priority else "")
+    record("log_player", f"{key}: replay factor", factor, "x")
+    if rate > 0:
+        record("log_player", f"{key}: send error p99", p99, "ms")
     if rate > 0 and s.send_error_ns:
         late = np.asarray(s.send_error_ns) * 1e-6
         print(

@@ -35,6 +35,7 @@ except ImportError:  # run from another venv (the av2 one): use the source tree
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from _results import record  # noqa: E402  (bench/_results.py)
 
 from argo_common.core.data import argoverse_data_dir  # noqa: E402
 from argo_common.core.se3 import SE3  # noqa: E402
@@ -76,6 +77,9 @@ def row(name: str, ours_s: float, av2_s: float | None = None, extra: str = "") -
     if av2_s is not None:
         line += f"   av2 {av2_s * 1e3:9.3f} ms   av2/ours {av2_s / ours_s:8.1f}x"
     print(line + (f"   {extra}" if extra else ""))
+    record("map_server", f"{name}: ours", ours_s * 1e3, "ms", extra)
+    if av2_s is not None:
+        record("map_server", f"{name}: av2-api / ours", av2_s / ours_s, "x")
 
 
 def sweep_in_city(log_dir: Path) -> np.ndarray:

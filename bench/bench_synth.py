@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import record  # bench/_results.py
 
 from argo_common.core.data import argoverse_data_dir
 from argo_map_server.core import ArgoverseMap
@@ -69,6 +70,9 @@ def main() -> None:
             f"{labs.mean():8.1f} ±{labs.std():3.1f} {np.median(s.render_ms):10.0f} {np.median(s.total_ms):9.0f} "
             f"{np.median(s.cpu_ms):7.0f} {la:9.2f}"
         )
+        record("synth", f"{name}: wall per sweep", float(np.median(s.total_ms)), "ms")
+        record("synth", f"{name}: CPU per sweep", float(np.median(s.cpu_ms)), "ms")
+        record("synth", f"{name}: points per sweep", float(pts.mean()), "points")
     print(f"(medians over sweeps; {os.cpu_count()} CPUs)")
 
 
