@@ -130,16 +130,24 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
     log = open_log(log_dir)
     stamps = {int(t) for t in log.lidar_timestamps_ns}
     assert all(m.header.frame_id == "map" and time_to_ns(m.header.stamp) in stamps for m in got), logs
-    n_near = n_total = 0
+    n_near = n_total = n_gt = n_found = 0
     for m in got:
         ts = time_to_ns(m.header.stamp)
         pose = log.city_SE3_egovehicle(ts)
         gt = [o for o in log.labels(ts) if o.label_class == "VEHICLE" and o.num_points > 0]
         gt_xy = pose.transform_points(np.array([o.center_m for o in gt]).reshape(-1, 3))[:, :2]
-        for o in map(msg_to_object_state, m.objects):
+        tracks = [msg_to_object_state(o) for o in m.objects]
+        t_xy = np.array([o.center_m[:2] for o in tracks]).reshape(-1, 2)
+        close = [g for g, o in zip(gt_xy, gt) if o.num_points >= 50 and np.hypot(*o.center_m[:2]) <= 30.0]
+        n_gt += len(close)
+        n_found += sum(bool(len(t_xy)) and float(np.min(np.hypot(*(t_xy - g).T))) <= 2.0 for g in close)
+        for o in tracks:
             n_total += 1
             n_near += bool(len(gt_xy)) and float(np.min(np.hypot(*(gt_xy - o.center_m[:2]).T))) <= 2.0
             assert np.allclose(o.size_m, [4.5, 1.9, 1.6], atol=1e-6)
-    assert n_total >= 4 and n_near / n_total >= 0.9, (n_near, n_total)
+    # Precision: tracks sit on labelled cars (a few coast past a car that left, or lag at birth);
+    # recall: the well-seen cars within 30 m have a track.
+    assert n_total >= 4 and n_near / n_total >= 0.8, (n_near, n_total)
+    assert n_gt >= 4 and n_found / n_gt >= 0.85, (n_found, n_gt)
     assert markers and any(mk.type == mk.CUBE for ma in markers for mk in ma.markers)
     assert step_ms and all(v > 0 for v in step_ms)
