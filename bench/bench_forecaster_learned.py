@@ -4,7 +4,7 @@
         [--methods lstm lstm_social lstm_map_prior_1g best] [--n-timing 200] [--threads 1]
 
 Needs ``make models`` first. Accuracy: every ``val`` sequence of ``--data`` (never used for
-training), scored with :mod:`argo_forecaster.core.metrics` at K = 1 and 6 (DAC with the map's
+training), scored with :mod:`argo_forecaster.core.metrics` at K = 1 and 6 (``predict(scene, K)`` for each K) (DAC with the map's
 driveable area). Speed, over the first ``--n-timing`` val sequences, single process:
 
 - ``predict`` of one agent at K = 6 (what the node does per track), wall and thread-CPU medians;
@@ -93,9 +93,14 @@ def main() -> int:
         except FileNotFoundError as exc:
             print(f"{name}: skipped ({exc})")
             continue
-        fcs, wall, _ = _timed(f.predict_batch, scenes, 6)
-        record("forecaster_learned", f"{name} batched predict (K=6)", 1000.0 * wall / len(scenes), "ms/agent")
-        for k in (1, 6):
+        for k in (1, 6):  # K forecasts asked for directly (best picks its single guess differently)
+            fcs, wall, _ = _timed(f.predict_batch, scenes, k)
+            record(
+                "forecaster_learned",
+                f"{name} batched predict (K={k})",
+                1000.0 * wall / len(scenes),
+                "ms/agent",
+            )
             m = aggregate(
                 score_forecast(fc, s.gt_future_xy, k, city_name=s.scene.city_name, in_driveable=in_driveable)
                 for fc, s in zip(fcs, val)
