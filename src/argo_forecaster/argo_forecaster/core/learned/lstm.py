@@ -259,11 +259,11 @@ class MapPriorLstmForecaster(_LstmBase):
         feats: list[NDArrayFloat] = []
         a0s: list[float] = []
         for s in scenes:
-            s = fixed_length_scene(s)
-            lines = self._lines(s)[: max(k, 1)]
+            lines = self._lines(s)[: max(k, 1)]  # the scene as given (the node prefetches these)
             per_scene.append(lines)
+            obs = fixed_length_scene(s).agent.xy
             for line in lines:
-                x, a0 = frenet_features(s.agent.xy[-OBS_LEN:], line)
+                x, a0 = frenet_features(obs, line)
                 feats.append(x)
                 a0s.append(a0)
         y = self._run(np.stack(feats)) if feats else np.empty((0, PRED_LEN, 2))
