@@ -31,3 +31,23 @@ def test_empty_inputs() -> None:
     assert a.matches.shape == (0, 2) and a.unmatched_detections.tolist() == [0, 1, 2]
     b = associate(np.ones((2, 2)), np.zeros((0, 2)), 2.0)
     assert b.unmatched_tracks.tolist() == [0, 1]
+
+
+def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
+    """Second pass (association.recovery_gate_m): an established track 4 m behind its car keeps it."""
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.detection import Detections
+    from argo_tracker.core.motion import make_kalman_filter
+    from argo_tracker.core.tracker import Track, Tracker
+
+    cfg = TrackerConfig()
+    cfg.association.recovery_gate_m = 5.0
+    tracker = Tracker(cfg, None)
+    tracker.tracks = [Track(1, make_kalman_filter(np.zeros(2)), 0.8, 0.0, np.zeros((3, 2)), 0, 10, hits=8)]
+    dets = Detections(center_m=np.array([[4.0, 0.0, 0.8]]))
+    first = associate(np.zeros((1, 2)), dets.center_m[:, :2], cfg.association.gate_m)
+    assert len(first.matches) == 0
+    rec = tracker._recover(first, np.zeros((1, 2)), dets)
+    assert rec.matches.tolist() == [[0, 0]] and len(rec.unmatched_detections) == 0
+    tracker.tracks[0].hits = 2  # a young track does not get the wider gate
+    assert len(tracker._recover(first, np.zeros((1, 2)), dets).matches) == 0

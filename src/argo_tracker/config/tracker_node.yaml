@@ -54,6 +54,8 @@ tracker_node:
     detection.single_face_max_width_m: 0.35
     detection.box_size_m: [4.5, 1.9, 1.6]
     association.gate_m: 3.5
+    association.recovery_gate_m: 0.0
+    association.recovery_min_hits: 5
     association.max_coast_frames: 5
     association.min_hits: 2
     association.report_coasting: true

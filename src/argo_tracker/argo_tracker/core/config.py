@@ -84,6 +84,10 @@ class DetectionConfig:
 @dataclass
 class AssociationConfig:
     gate_m: float = 3.5
+    #: Second pass for tracks with at least ``recovery_min_hits`` hits left unmatched: this wider
+    #: gate against the detections left unmatched (0 or <= gate_m: off).
+    recovery_gate_m: float = 0.0
+    recovery_min_hits: int = 5
     max_coast_frames: int = 5
     #: A track is reported once it has this many hits (1: report at birth).
     min_hits: int = 2
@@ -246,6 +250,8 @@ DESCRIPTIONS: dict[str, str] = {
     "detection.single_face_max_width_m": "a segment this thin shows a single face (m)",
     "detection.box_size_m": "the predefined vehicle box [length, width, height] (m)",
     "association.gate_m": "Hungarian association gate on centroid distance (m)",
+    "association.recovery_gate_m": "second-pass gate for established unmatched tracks (m; <= gate_m: off)",
+    "association.recovery_min_hits": "tracks with at least this many hits get the second pass",
     "association.max_coast_frames": "unmatched tracks coast this many sweeps before removal",
     "association.min_hits": "report a track once it has this many detections",
     "association.report_coasting": "report tracks while they coast",

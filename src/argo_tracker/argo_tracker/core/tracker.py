@@ -18,7 +18,7 @@ from argo_common.core.objects import ORIENTATION_UNKNOWN, ObjectState
 from argo_common.core.se3 import SE3
 from argo_common.core.typing import NDArrayFloat
 from argo_tracker.core import motion
-from argo_tracker.core.association import associate
+from argo_tracker.core.association import Association, associate
 from argo_tracker.core.camera_mask import PinholeCamera, clusters_supported_by_masks
 from argo_tracker.core.config import TrackerConfig
 from argo_tracker.core.detection import Detections, detect_vehicles, drop_tall_segments, merge_fragments
@@ -240,6 +240,7 @@ class Tracker:
             motion.predict(tr.kf, dt_s)
         track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
         assoc = associate(track_xy, dets.center_m[:, :2], cfg.association.gate_m)
+        assoc = self._recover(assoc, track_xy, dets)
         timings["association"] = (time.perf_counter() - t0) * 1e3
 
         # 6. Motion: ICP velocity measurements + KF updates --------------------------------------
@@ -354,6 +355,34 @@ class Tracker:
         )
 
     # ------------------------------------------------------------------------------------------
+    def _recover(self, assoc: Association, track_xy: NDArrayFloat, dets: Detections) -> Association:
+        """Second pass: established tracks left unmatched vs detections left unmatched, with the
+        wider ``recovery_gate_m`` (a car that accelerated away from its prediction keeps its id)."""
+        ac = self.config.association
+        if (
+            ac.recovery_gate_m <= ac.gate_m
+            or not len(assoc.unmatched_tracks)
+            or not len(assoc.unmatched_detections)
+        ):
+            return assoc
+        ut = np.array(
+            [i for i in assoc.unmatched_tracks if self.tracks[i].hits >= ac.recovery_min_hits], dtype=np.int64
+        )
+        if not len(ut):
+            return assoc
+        ud = assoc.unmatched_detections
+        second = associate(track_xy[ut], dets.center_m[ud, :2], ac.recovery_gate_m)
+        if not len(second.matches):
+            return assoc
+        extra = np.stack([ut[second.matches[:, 0]], ud[second.matches[:, 1]]], axis=1)
+        matches = np.concatenate([assoc.matches, extra])
+        return Association(
+            matches,
+            np.setdiff1d(assoc.unmatched_tracks, extra[:, 0]),
+            np.setdiff1d(assoc.unmatched_detections, extra[:, 1]),
+            np.r_[assoc.distances_m, second.distances_m],
+        )
+
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
         return tr.hits >= ac.min_hits and (tr.misses == 0 or ac.report_coasting)
