@@ -57,13 +57,17 @@ class MapTile:
         return self.origin_xy + 0.5 * self.resolution_m * np.array([w, h], dtype=np.float64)
 
     def cell_index(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(row, col, inside) of (N, 2) city points; outside cells get index 0 and inside=False."""
-        ij = np.floor((np.asarray(xy)[:, :2] - self.origin_xy) / self.resolution_m)
+        """(row, col, inside) of (N, 2) city points; outside cells get a clipped index and inside=False."""
+        p = np.asarray(xy)
         h, w = self.shape
-        col, row = ij[:, 0], ij[:, 1]
-        inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
-        col = np.where(inside, col, 0).astype(np.intp)
-        row = np.where(inside, row, 0).astype(np.intp)
+        inv = 1.0 / self.resolution_m
+        fx = (p[:, 0] - self.origin_xy[0]) * inv
+        fy = (p[:, 1] - self.origin_xy[1]) * inv
+        inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)
+        col = fx.astype(np.intp)  # truncation == floor where inside (fx >= 0)
+        row = fy.astype(np.intp)
+        np.clip(col, 0, w - 1, out=col)
+        np.clip(row, 0, h - 1, out=row)
         return row, col, inside
 
     def layer_mask(self, xy: NDArrayFloat, layer: str = "driveable_area") -> np.ndarray:
@@ -74,7 +78,8 @@ class MapTile:
     def layer_masks(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray]:
         """(driveable (N,), roi (N,)) with one cell-index computation."""
         row, col, inside = self.cell_index(xy)
-        return self.driveable[row, col] & inside, self.roi[row, col] & inside
+        flat = row * self.shape[1] + col
+        return self.driveable.ravel().take(flat) & inside, self.roi.ravel().take(flat) & inside
 
     def ground_height_at(self, xy: NDArrayFloat) -> NDArrayFloat:
         row, col, inside = self.cell_index(xy)
