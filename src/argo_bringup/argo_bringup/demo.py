@@ -112,6 +112,7 @@ def overrides(scene: dict[str, Any], args: argparse.Namespace, out: Path) -> dic
             "models_dir": str(models_dir),
             "city_name": city,
             "input_topic": "/argo/tracker/objects",
+            "map_path": str(scene["map_path"]) if args.forecaster_local_map else "",
         },
         "log_player": {
             "log_dir": str(scene["log_dir"]),
@@ -304,6 +305,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
     p.add_argument("--method", help="forecasting method (default: best if trained, else nn_map_prune)")
     p.add_argument("--single-process", action="store_true", help="all nodes in one MultiThreadedExecutor")
+    p.add_argument(
+        "--forecaster-local-map",
+        action="store_true",
+        help="the forecaster loads the map itself instead of asking the map server",
+    )
     p.add_argument("--timeout", type=float, default=150.0, help="max replay wall time (s)")
     p.add_argument("--ready-timeout", type=float, default=60.0)
     p.add_argument("--drain-s", type=float, default=2.0)
