@@ -65,8 +65,8 @@ tracker_node:
     motion.measurement_pos_std_m: 0.4
     motion.measurement_vel_std_mps: 1.5
     motion.icp_enabled: true
-    motion.icp_iterations: 6
-    motion.icp_max_points: 40
+    motion.icp_iterations: 4
+    motion.icp_max_points: 32
     motion.icp_max_correspondence_m: 1.0
     motion.icp_min_width_m: 0.0
     motion.max_speed_mps: 35.0

@@ -106,8 +106,8 @@ class MotionConfig:
     measurement_pos_std_m: float = 0.4
     measurement_vel_std_mps: float = 1.5
     icp_enabled: bool = True
-    icp_iterations: int = 6
-    icp_max_points: int = 40
+    icp_iterations: int = 4
+    icp_max_points: int = 32
     icp_max_correspondence_m: float = 1.0
     #: ICP velocities only from segments at least this wide (an L-shape, not a single face).
     icp_min_width_m: float = 0.0

@@ -143,8 +143,7 @@ class Tracker:
         t0 = time.perf_counter()
         xyz = sweep_xyz(points_ego)
         idx = np.flatnonzero(range_mask(xyz, cfg.roi.max_range_m))
-        p_ego = xyz[idx]
-        p_city = _transform(city_SE3_egovehicle, p_ego)
+        p_city = _transform(city_SE3_egovehicle, xyz[idx])
         ego_xy = city_SE3_egovehicle.translation[:2]
         if self.map is not None:
             # Map I/O (a new tile every few tens of metres) is timed apart from the processing.
@@ -152,7 +151,7 @@ class Tracker:
             self.map.prepare(ego_xy)
             timings["map_fetch"] = (time.perf_counter() - t_map) * 1e3
             keep, on_drive = roi_mask(p_city, self.map, cfg.roi.layer)
-            idx, p_ego, p_city, on_drive = idx[keep], p_ego[keep], p_city[keep], on_drive[keep]
+            idx, p_city, on_drive = idx[keep], p_city[keep], on_drive[keep]
         else:
             on_drive = np.ones(len(idx), dtype=bool)
         roi_index = idx
@@ -166,7 +165,7 @@ class Tracker:
             unknown = ~np.isfinite(above)
             if np.any(unknown):  # no map height here: fall back to a plane fit for those points
                 g2, a2 = plane_ground_mask(
-                    p_ego,
+                    xyz[idx],
                     cfg.ground.threshold_m,
                     cfg.ground.ransac_iterations,
                     cfg.ground.ransac_max_points,
@@ -178,7 +177,7 @@ class Tracker:
                 above = np.where(unknown, a2, above)
         else:
             is_ground, above = plane_ground_mask(
-                p_ego,
+                xyz[idx],
                 cfg.ground.threshold_m,
                 cfg.ground.ransac_iterations,
                 cfg.ground.ransac_max_points,
@@ -191,9 +190,8 @@ class Tracker:
         tall_xy = p_city[
             (above > cfg.roi.max_height_above_ground_m) & (above <= cfg.detection.tall_cap_m), :2
         ]
-        idx, p_ego, p_city, above, on_drive = (
+        idx, p_city, above, on_drive = (
             idx[keep],
-            p_ego[keep],
             p_city[keep],
             above[keep],
             on_drive[keep],
@@ -212,7 +210,7 @@ class Tracker:
         if cfg.camera_mask.enabled and masks and self.cameras and len(labels):
             n_seg = int(labels.max()) + 1
             ok = clusters_supported_by_masks(
-                p_ego, labels, n_seg, self.cameras, masks, cfg.camera_mask.min_inside_fraction
+                xyz[idx], labels, n_seg, self.cameras, masks, cfg.camera_mask.min_inside_fraction
             )
             labels = np.where((labels >= 0) & ~ok[np.maximum(labels, 0)], -1, labels)
         timings["segmentation"] = (time.perf_counter() - t0) * 1e3
