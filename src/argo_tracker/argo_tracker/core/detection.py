@@ -34,6 +34,15 @@ class Detections:
         return len(self.center_m)
 
 
+def _rank_pair(values: NDArrayFloat, pct: float) -> tuple[float, float]:
+    """The (100 - pct)th and pct-th percentiles by nearest rank (np.partition: no full sort)."""
+    n = len(values)
+    lo = round((100.0 - pct) / 100.0 * (n - 1))
+    hi = round(pct / 100.0 * (n - 1))
+    part = np.partition(values, (lo, hi))
+    return float(part[lo]), float(part[hi])
+
+
 def smallest_enclosing_circle(xy: NDArrayFloat) -> tuple[NDArrayFloat, float]:
     """Centre (2,) and radius of the smallest circle enclosing (n, 2) points (OpenCV, exact)."""
     (cx, cy), r = cv2.minEnclosingCircle(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1, 1, 2))
@@ -209,9 +218,7 @@ def detect_vehicles(
         seg_xy = pts[starts[k] : ends[k], :2]
         _, length, width, yaw = min_area_rect(seg_xy)
         # Robust height: a few overhanging points (branches, signs) must not fail the gate.
-        z_lo, z_hi = np.percentile(
-            z[starts[k] : ends[k]], [100.0 - config.height_percentile, config.height_percentile]
-        )
+        z_lo, z_hi = _rank_pair(z[starts[k] : ends[k]], config.height_percentile)
         seg_h = float(z_hi - base[k])
         if z_hi - z_lo < config.min_vertical_extent_m:  # one scan line: a roof edge, a kerb, a rail
             continue
