@@ -8,6 +8,7 @@ force faster than a KD-tree per pair) and the rigid fit is a closed-form 2D Kabs
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,21 +132,25 @@ def make_kalman_filter(
     return kf
 
 
+@functools.lru_cache(maxsize=64)
+def _transition(model: str, dt: float, accel_var: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of the motion model over ``dt`` (discrete white-noise acceleration), cached: every
+    track of a sweep shares the same dt."""
+    if model == "static":
+        qs = accel_var * dt**2
+        return np.diag([1.0, 1.0, 0.0, 0.0]), np.diag([qs, qs, 0.0, 0.0])
+    f = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
+    g = np.array([0.5 * dt**2, dt])
+    q1 = np.outer(g, g) * accel_var
+    q = np.zeros((4, 4))
+    q[np.ix_([0, 2], [0, 2])] = q1
+    q[np.ix_([1, 3], [1, 3])] = q1
+    return f, q
+
+
 def predict(kf: KalmanFilter, dt_s: float) -> None:
-    """Predict over ``dt_s`` with the filter's model (discrete white-noise acceleration)."""
-    dt = max(float(dt_s), 1e-3)
-    if kf.model == "static":
-        kf.F = np.diag([1.0, 1.0, 0.0, 0.0])
-        q = kf.accel_var * dt**2
-        kf.Q = np.diag([q, q, 0.0, 0.0])
-    else:
-        kf.F = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
-        g = np.array([0.5 * dt**2, dt])
-        q1 = np.outer(g, g) * kf.accel_var
-        q = np.zeros((4, 4))
-        q[np.ix_([0, 2], [0, 2])] = q1
-        q[np.ix_([1, 3], [1, 3])] = q1
-        kf.Q = q
+    """Predict over ``dt_s`` with the filter's model."""
+    kf.F, kf.Q = _transition(kf.model, round(max(float(dt_s), 1e-3), 6), float(kf.accel_var))
     kf.predict()
 
 
