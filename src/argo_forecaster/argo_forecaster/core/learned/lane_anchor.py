@@ -50,7 +50,7 @@ SPEED_SCALE_MPS = 10.0
 @dataclass
 class LaneAnchorHParams:
     n_candidates: int = 6
-    accelerations_mps2: tuple[float, ...] = (-3.0, -1.2, 0.0, 0.8, 2.0)
+    accelerations_mps2: tuple[float, ...] = (-4.0, -2.5, -1.2, -0.4, 0.3, 1.0, 2.0)
     lateral_decay_s: float = 2.0
     n_neighbours: int = 8
     hidden: int = 128
