@@ -26,7 +26,7 @@ from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
 from argo_tracker.core.orientation import choose_heading
-from argo_tracker.core.roi import range_mask, roi_mask, segments_on_driveable
+from argo_tracker.core.roi import roi_mask, segments_on_driveable
 from argo_tracker.core.segmentation import segment_points
 
 STAGES = ("roi", "ground", "segmentation", "detection", "association", "motion", "orientation")
@@ -79,6 +79,38 @@ def sweep_xyz(points: np.ndarray) -> NDArrayFloat:
     if arr.ndim != 2 or arr.shape[1] < 3:
         raise PointCloudError(f"sweep must be (N, 3+) or structured x/y/z, got shape {arr.shape}")
     return arr[:, :3].astype(np.float64)
+
+
+def sweep_columns(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x, y, z columns (views, dtype kept) of an (N, 3+) array or a structured x/y/z sweep."""
+    arr = np.asarray(points)
+    if arr.dtype.names is not None:
+        missing = {"x", "y", "z"} - set(arr.dtype.names)
+        if missing:
+            raise PointCloudError(f"sweep lacks fields {sorted(missing)} (has {arr.dtype.names})")
+        return arr["x"], arr["y"], arr["z"]
+    if arr.ndim != 2 or arr.shape[1] < 3:
+        raise PointCloudError(f"sweep must be (N, 3+) or structured x/y/z, got shape {arr.shape}")
+    return arr[:, 0], arr[:, 1], arr[:, 2]
+
+
+def range_mask_columns(cols: tuple[np.ndarray, np.ndarray, np.ndarray], max_range_m: float) -> np.ndarray:
+    """(N,) bool: finite points within ``max_range_m`` (xy) of the egovehicle origin."""
+    x, y, z = cols
+    r2 = x * x + y * y
+    return (r2 <= max_range_m * max_range_m) & np.isfinite(z)  # NaN r2 compares False
+
+
+def _transform_columns(
+    t: SE3, cols: tuple[np.ndarray, np.ndarray, np.ndarray], idx: np.ndarray
+) -> NDArrayFloat:
+    """``t`` applied to the selected egovehicle points, in float64, without an (N, 3) float64 copy."""
+    x, y, z = (c[idx].astype(np.float64) for c in cols)
+    r, tr = t.rotation, t.translation
+    out = np.empty((len(idx), 3))
+    for i in range(3):
+        out[:, i] = x * r[i, 0] + y * r[i, 1] + z * r[i, 2] + tr[i]
+    return out
 
 
 def _transform(t: SE3, p: NDArrayFloat) -> NDArrayFloat:
@@ -141,9 +173,13 @@ class Tracker:
 
         # 1. ROI ---------------------------------------------------------------------------------
         t0 = time.perf_counter()
-        xyz = sweep_xyz(points_ego)
-        idx = np.flatnonzero(range_mask(xyz, cfg.roi.max_range_m))
-        p_city = _transform(city_SE3_egovehicle, xyz[idx])
+        cols = sweep_columns(points_ego)
+        idx = np.flatnonzero(range_mask_columns(cols, cfg.roi.max_range_m))
+        p_city = _transform_columns(city_SE3_egovehicle, cols, idx)
+
+        def xyz(sel: np.ndarray) -> NDArrayFloat:  # egovehicle points, built only where needed
+            return np.stack([c[sel] for c in cols], axis=1).astype(np.float64)
+
         ego_xy = city_SE3_egovehicle.translation[:2]
         if self.map is not None:
             # Map I/O (a new tile every few tens of metres) is timed apart from the processing.
@@ -165,7 +201,7 @@ class Tracker:
             unknown = ~np.isfinite(above)
             if np.any(unknown):  # no map height here: fall back to a plane fit for those points
                 g2, a2 = plane_ground_mask(
-                    xyz[idx],
+                    xyz(idx),
                     cfg.ground.threshold_m,
                     cfg.ground.ransac_iterations,
                     cfg.ground.ransac_max_points,
@@ -177,7 +213,7 @@ class Tracker:
                 above = np.where(unknown, a2, above)
         else:
             is_ground, above = plane_ground_mask(
-                xyz[idx],
+                xyz(idx),
                 cfg.ground.threshold_m,
                 cfg.ground.ransac_iterations,
                 cfg.ground.ransac_max_points,
@@ -210,7 +246,7 @@ class Tracker:
         if cfg.camera_mask.enabled and masks and self.cameras and len(labels):
             n_seg = int(labels.max()) + 1
             ok = clusters_supported_by_masks(
-                xyz[idx], labels, n_seg, self.cameras, masks, cfg.camera_mask.min_inside_fraction
+                xyz(idx), labels, n_seg, self.cameras, masks, cfg.camera_mask.min_inside_fraction
             )
             labels = np.where((labels >= 0) & ~ok[np.maximum(labels, 0)], -1, labels)
         timings["segmentation"] = (time.perf_counter() - t0) * 1e3
