@@ -175,6 +175,7 @@ def test_save_load_round_trip_gives_identical_forecasts(tmp_path) -> None:  # ty
 
 
 def test_training_is_deterministic_for_a_seed() -> None:
+    flag_before = torch.are_deterministic_algorithms_enabled()
     seqs = lane_dataset(6, seed=6)
     fake = FakeMap()
     for name in ("lstm", "best"):
@@ -185,6 +186,7 @@ def test_training_is_deterministic_for_a_seed() -> None:
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
         assert not all(torch.equal(sa[k], sc[k]) for k in sa)
         assert a.fit_result.epoch_losses == b.fit_result.epoch_losses
+    assert torch.are_deterministic_algorithms_enabled() == flag_before  # the global flag is restored
 
 
 def test_missing_and_corrupt_models_raise_named_errors(tmp_path) -> None:  # type: ignore[no-untyped-def]

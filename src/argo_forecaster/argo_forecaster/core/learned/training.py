@@ -56,7 +56,27 @@ def fit(
     progress: bool = False,
     desc: str = "training",
 ) -> FitResult:
-    """AdamW, warm-up + cosine schedule, over shuffled mini-batches of ``tensors`` (all first-dim aligned)."""
+    """AdamW, warm-up + cosine schedule, over shuffled mini-batches of ``tensors`` (all first-dim aligned).
+
+    Deterministic for ``cfg.seed``; torch's global deterministic-algorithms flag and thread
+    count are restored afterwards (other code in the process keeps its own settings).
+    """
+    was_deterministic, threads_before = torch.are_deterministic_algorithms_enabled(), torch.get_num_threads()
+    try:
+        return _fit(model, loss_fn, tensors, cfg, progress, desc)
+    finally:
+        torch.use_deterministic_algorithms(was_deterministic)
+        torch.set_num_threads(threads_before)
+
+
+def _fit(
+    model: torch.nn.Module,
+    loss_fn: LossFn,
+    tensors: dict[str, torch.Tensor],
+    cfg: FitConfig,
+    progress: bool,
+    desc: str,
+) -> FitResult:
     gen = make_deterministic(cfg.seed, cfg.num_threads)
     n = next(iter(tensors.values())).shape[0]
     if n == 0:
