@@ -33,7 +33,7 @@ def test_demo_overrides_are_declared_parameters(tmp_path: Path) -> None:
 
     from argo_bringup.demo import overrides
 
-    args = argparse.Namespace(method="const_vel", rate=1.0)
+    args = argparse.Namespace(method="const_vel", rate=1.0, forecaster_local_map=False)
     scene = {"log_dir": tmp_path, "map_path": tmp_path / "map"}
     for key, params in overrides(scene, args, tmp_path).items():
         entry = NODES[key]
