@@ -64,8 +64,8 @@ def test_recorder_round_trip(tmp_path: Path, ros_node, spin) -> None:
     time.sleep(0.5)
     codes = launcher.shutdown(timeout_s=15)
     assert codes == {"recorder": 0}, (tmp_path / "logs" / "recorder.log").read_text()
-    assert bag.is_dir() and not (tmp_path / "bag.partial").exists()
-    assert list(bag.glob("*.mcap")), "MCAP file missing"
+    assert bag.is_dir() and not (tmp_path / ".bag.partial").exists()
+    assert (bag / "bag.mcap").is_file(), sorted(bag.iterdir())
 
     store = argo_typestore()
     with Reader(bag) as reader:

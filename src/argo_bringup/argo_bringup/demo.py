@@ -28,6 +28,8 @@ from argo_common.core.data import argoverse_data_dir
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_PROFILE = REPO / "config" / "fastdds_loopback.xml"
+# log_player_node logs this line when a replay without loop has ended
+REPLAY_FINISHED = "replay finished"
 SHUTDOWN_ORDER = ["log_player", "tracker_node", "forecaster_node", "map_server", "bag_recorder"]
 
 
@@ -199,7 +201,7 @@ def run_processes(scene: dict[str, Any], args: argparse.Namespace, out: Path) ->
         log(f"replaying at rate {args.rate}")
         player_log = out / "logs" / "log_player.log"
         reason = launcher.spin(
-            until=lambda: player_log.exists() and "replay finished" in player_log.read_text(errors="replace"),
+            until=lambda: player_log.exists() and REPLAY_FINISHED in player_log.read_text(errors="replace"),
             timeout_s=args.timeout,
         )
         if reason == "timeout":
@@ -315,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drain-s", type=float, default=2.0)
     args = p.parse_args(argv)
     out = args.out.resolve()
-    for stale in ("bag", "bag.partial", "logs", "params", "metrics.json", "bev.png"):
+    for stale in ("bag", ".bag.partial", "logs", "params", "metrics.json", "bev.png"):
         target = out / stale
         if target.is_dir():
             shutil.rmtree(target)

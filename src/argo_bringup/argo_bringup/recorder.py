@@ -3,7 +3,8 @@
 The ROS-less stand-in for ``ros2 bag record``: discovers topics as they appear, subscribes with
 the publishers' reliability and durability (so latched map topics are caught), stores the CDR
 bytes as received (no deserialisation) with the receive time as log time, and closes the bag on
-shutdown; it writes into ``<output>.partial`` and renames it to ``<output>`` when closed cleanly.
+shutdown; it writes into ``.<name>.partial/`` beside ``<output>`` and moves the bag to ``<output>``
+when closed cleanly, so an interrupted recording never looks complete.
 """
 
 from __future__ import annotations
@@ -55,10 +56,12 @@ class BagRecorder(Node):
         plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
         if plugin is None:
             raise ValueError(f"storage must be mcap or sqlite3, got {storage!r}")
-        self.partial = self.output.with_name(self.output.name + ".partial")
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
-        self.output.parent.mkdir(parents=True, exist_ok=True)
+        # rosbags names the storage file after the bag directory: write <parent>/.<name>.partial/<name>
+        self.partial_root = self.output.parent / f".{self.output.name}.partial"
+        self.partial = self.partial_root / self.output.name
+        if self.partial_root.exists():
+            shutil.rmtree(self.partial_root)
+        self.partial_root.mkdir(parents=True)
         self.typestore = argo_typestore()
         self.writer = Writer(self.partial, version=9, storage_plugin=plugin)
         self.writer.open()
@@ -137,6 +140,7 @@ class BagRecorder(Node):
         if self.output.exists():
             shutil.rmtree(self.output)
         self.partial.rename(self.output)
+        self.partial_root.rmdir()
         summary = ", ".join(f"{t}: {n}" for t, n in sorted(self.counts.items()))
         self.get_logger().info(f"bag closed: {self.output} ({summary})")
 
