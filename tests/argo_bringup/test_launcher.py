@@ -66,7 +66,7 @@ def test_sigint_forwarded_and_clean_exit(fake: Path, tmp_path: Path) -> None:
     launcher.start(s)
     launcher.wait_ready(s, lambda _s: marker.exists(), timeout_s=10)
     assert launcher.spin(timeout_s=0.5) == "timeout"
-    codes = launcher.shutdown(timeout_s=5)
+    codes = launcher.shutdown(timeout_s=5, order=["never_started", "runner"])
     assert codes == {"runner": 0}
     assert launcher.failed() == {}
     assert "interrupted cleanly" in (tmp_path / "logs" / "runner.log").read_text()

@@ -175,8 +175,9 @@ class ProcessLauncher:
         """SIGINT every node (in ``order`` first, else reverse start order), then SIGTERM/SIGKILL
         stragglers; returns each node's exit code."""
         self._stopping = True
-        names = list(order) if order is not None else []
-        names += [r.spec.name for r in reversed(self.running) if r.spec.name not in names]
+        started = [r.spec.name for r in reversed(self.running)]
+        names = [n for n in (order or []) if n in started]  # ``order`` may name nodes never started
+        names += [n for n in started if n not in names]
         for name in names:
             r = self._find(name)
             if r.proc.poll() is None:
