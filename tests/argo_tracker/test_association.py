@@ -51,3 +51,71 @@ def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
     assert rec.matches.tolist() == [[0, 0]] and len(rec.unmatched_detections) == 0
     tracker.tracks[0].hits = 2  # a young track does not get the wider gate
     assert len(tracker._recover(first, np.zeros((1, 2)), dets).matches) == 0
+
+
+def _dets(xy: list[tuple[float, float]]):  # type: ignore[no-untyped-def]
+    from argo_tracker.core.detection import Detections
+
+    c = np.array([[x, y, 0.8] for x, y in xy]).reshape(-1, 3)
+    return Detections(
+        center_m=c,
+        points_yaw_rad=np.zeros(len(c)),
+        num_points=np.full(len(c), 20, dtype=np.int64),
+        points_xy=[np.array([[x, y], [x + 0.5, y], [x, y + 0.5]]) for x, y in xy],
+    )
+
+
+def test_lost_track_gets_its_id_back_after_a_gap() -> None:
+    """Re-identification (association.reid_max_frames): a lost track's predicted position gate
+    revives it with its old id; a detection far from every lost track starts a new id."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, Tracker
+
+    cfg = TrackerConfig()
+    tracker = Tracker(cfg, None)
+    kf = motion.make_kalman_filter(np.zeros(2), initial_velocity=np.array([10.0, 0.0]))
+    kf.P[2:, 2:] = np.eye(2) * 0.5
+    lost = Track(
+        7, kf, 0.8, 0.0, np.zeros((3, 2)), 0, 20, hits=12, misses=cfg.association.max_coast_frames + 1
+    )
+    tracker.lost = [lost]
+    tracker._next_id = 8
+    for _ in range(10):  # one second hidden: the car is predicted 10 m on
+        motion.predict(lost.kf, 0.1)
+    dets = _dets([(10.8, 0.3), (30.0, 5.0)])
+    revived, new = tracker._reidentify(np.array([0, 1]), dets, 1_000_000_000)
+    assert revived.tolist() == [0] and new.tolist() == [1]
+    assert tracker.tracks == [lost] and tracker.lost == []
+    assert lost.misses == 0 and lost.hits == 13 and lost.track_id == 7
+    assert np.hypot(*(lost.xy - [10.8, 0.3])) < 0.5
+
+
+def test_reid_gate_caps_the_distance() -> None:
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, Tracker
+
+    cfg = TrackerConfig()
+    cfg.association.reid_max_gate_m = 3.0
+    tracker = Tracker(cfg, None)
+    kf = motion.make_kalman_filter(np.zeros(2))
+    kf.P = np.eye(4) * 400.0  # very uncertain: the Mahalanobis gate alone would accept 5 m
+    tracker.lost = [Track(3, kf, 0.8, 0.0, np.zeros((3, 2)), 0, 20, hits=12, misses=9)]
+    revived, new = tracker._reidentify(np.array([0]), _dets([(5.0, 0.0)]), 1)
+    assert len(revived) == 0 and new.tolist() == [0] and len(tracker.lost) == 1
+
+
+def test_fragment_ahead_of_a_pulling_away_car_starts_no_track() -> None:
+    """Birth suppression with association.suppress_margin_m: the front end of a car, split from
+    the rear end its track follows, lies 3 m ahead of the track along its heading."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.tracker import Track, _inside_track_boxes
+
+    tr = Track(1, motion.make_kalman_filter(np.zeros(2)), 0.8, np.pi / 2, np.zeros((3, 2)), 0, 20, hits=30)
+    box = (4.5, 1.9, 1.6)
+    front = np.array([[0.0, 3.0]])
+    assert not _inside_track_boxes(front, [tr], box, 0.3)[0]
+    assert _inside_track_boxes(front, [tr], box, 1.75)[0]
+    # The next car in the queue (6.5 m on) and the car in the next lane (3.5 m aside) are not fragments.
+    assert not _inside_track_boxes(np.array([[0.0, 6.5], [3.5, 0.0]]), [tr], box, 1.75).any()

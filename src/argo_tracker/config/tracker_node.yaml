@@ -54,12 +54,17 @@ tracker_node:
     detection.single_face_max_width_m: 0.35
     detection.box_size_m: [4.5, 1.9, 1.6]
     association.gate_m: 3.5
-    association.recovery_gate_m: 0.0
-    association.recovery_min_hits: 5
+    association.recovery_gate_m: 6.0
+    association.recovery_min_hits: 3
     association.max_coast_frames: 5
     association.min_hits: 2
     association.report_coasting: true
     association.suppress_births_in_tracks: true
+    association.suppress_margin_m: 1.75
+    association.reid_max_frames: 30
+    association.reid_min_hits: 3
+    association.reid_chi2: 9.21
+    association.reid_max_gate_m: 10.0
     motion.model: cv
     motion.process_accel_std_mps2: 2.0
     motion.measurement_pos_std_m: 0.4

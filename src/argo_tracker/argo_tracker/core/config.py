@@ -86,8 +86,8 @@ class AssociationConfig:
     gate_m: float = 3.5
     #: Second pass for tracks with at least ``recovery_min_hits`` hits left unmatched: this wider
     #: gate against the detections left unmatched (0 or <= gate_m: off).
-    recovery_gate_m: float = 0.0
-    recovery_min_hits: int = 5
+    recovery_gate_m: float = 6.0
+    recovery_min_hits: int = 3
     max_coast_frames: int = 5
     #: A track is reported once it has this many hits (1: report at birth).
     min_hits: int = 2
@@ -96,6 +96,18 @@ class AssociationConfig:
     #: An unmatched detection inside an existing track's box footprint is a fragment of that car:
     #: it starts no new track.
     suppress_births_in_tracks: bool = True
+    #: ... the footprint grown by this much along the track's heading (a car split into its front
+    #: and rear ends while it pulls away).
+    suppress_margin_m: float = 1.75
+    #: Tracks with at least ``reid_min_hits`` hits that ran out of coasting frames stay hidden
+    #: (predicted, not reported) for this many more sweeps; a new detection inside such a track's
+    #: gate gets the old id back (0: off).
+    reid_max_frames: int = 30
+    reid_min_hits: int = 3
+    #: Re-identification gate: squared Mahalanobis distance on the predicted position covariance
+    #: (at least ``gate_m`` in metres, never farther than ``reid_max_gate_m``).
+    reid_chi2: float = 9.21
+    reid_max_gate_m: float = 10.0
 
 
 @dataclass
@@ -163,6 +175,7 @@ class TrackerConfig:
             (self.association.gate_m > 0, "association.gate_m must be > 0"),
             (self.association.max_coast_frames >= 0, "association.max_coast_frames must be >= 0"),
             (self.association.min_hits >= 1, "association.min_hits must be >= 1"),
+            (self.association.reid_max_frames >= 0, "association.reid_max_frames must be >= 0"),
             (len(self.detection.box_size_m) == 3, "detection.box_size_m needs 3 values"),
         ]
         bad = [msg for ok, msg in checks if not ok]
@@ -256,6 +269,11 @@ DESCRIPTIONS: dict[str, str] = {
     "association.min_hits": "report a track once it has this many detections",
     "association.report_coasting": "report tracks while they coast",
     "association.suppress_births_in_tracks": "no new track from a detection inside an existing track's box",
+    "association.suppress_margin_m": "birth suppression: the track box grown by this along its heading (m)",
+    "association.reid_max_frames": "lost tracks stay hidden this many sweeps to get their id back (0 = off)",
+    "association.reid_min_hits": "only tracks with at least this many hits are kept for re-identification",
+    "association.reid_chi2": "re-identification gate: squared Mahalanobis distance on the predicted position",
+    "association.reid_max_gate_m": "re-identification never farther than this (m)",
     "motion.model": "cv (constant velocity) | static",
     "motion.process_accel_std_mps2": "Kalman process noise: acceleration std (m/s^2)",
     "motion.measurement_pos_std_m": "Kalman measurement noise: position std (m)",

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
+from scipy.optimize import linear_sum_assignment
 
 from argo_common.core.objects import ORIENTATION_UNKNOWN, ObjectState
 from argo_common.core.se3 import SE3
@@ -123,17 +124,18 @@ def _transform(t: SE3, p: NDArrayFloat) -> NDArrayFloat:
 
 
 def _inside_track_boxes(
-    xy: NDArrayFloat, tracks: list[Track], box_size_m: tuple[float, float, float]
+    xy: NDArrayFloat, tracks: list[Track], box_size_m: tuple[float, float, float], margin_m: float = 0.3
 ) -> np.ndarray:
-    """(K,) bool: detections inside some track's predefined box footprint (a fragment of that car,
-    not a new one; a car in the next lane or the next parking bay lies outside)."""
+    """(K,) bool: detections inside some track's predefined box footprint, grown by ``margin_m``
+    along the track's heading (a fragment of that car, not a new one; a car in the next lane or the
+    next parking bay lies outside)."""
     t_xy = np.array([tr.xy for tr in tracks])
     yaw = np.array([tr.yaw_rad for tr in tracks])
     d = np.asarray(xy)[:, None, :] - t_xy[None, :, :]  # (K, T, 2)
     c, s = np.cos(yaw), np.sin(yaw)
     along = d[..., 0] * c + d[..., 1] * s
     across = -d[..., 0] * s + d[..., 1] * c
-    inside = (np.abs(along) <= 0.5 * box_size_m[0] + 0.3) & (np.abs(across) <= 0.5 * box_size_m[1])
+    inside = (np.abs(along) <= 0.5 * box_size_m[0] + margin_m) & (np.abs(across) <= 0.5 * box_size_m[1])
     return inside.any(axis=1)
 
 
@@ -144,6 +146,9 @@ class Tracker:
         self.config = TrackerConfig() if config is None else config
         self.map = tracker_map
         self.tracks: list[Track] = []
+        #: Tracks past their coasting frames, kept hidden (predicted, never reported) so that a car
+        #: found again after a gap gets its old id back (``association.reid_max_frames``).
+        self.lost: list[Track] = []
         self._next_id = 1
         self._last_ns: int | None = None
         self._rng = np.random.default_rng(0)
@@ -151,6 +156,7 @@ class Tracker:
 
     def reset(self) -> None:
         self.tracks = []
+        self.lost = []
         self._next_id = 1
         self._last_ns = None
 
@@ -272,6 +278,9 @@ class Tracker:
         t0 = time.perf_counter()
         for tr in self.tracks:
             motion.predict(tr.kf, dt_s)
+        for tr in self.lost:
+            motion.predict(tr.kf, dt_s)
+            tr.misses += 1
         track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
         assoc = associate(track_xy, dets.center_m[:, :2], cfg.association.gate_m)
         assoc = self._recover(assoc, track_xy, dets)
@@ -329,12 +338,25 @@ class Tracker:
         num_points = np.array([tr.num_points for tr in self.tracks], dtype=np.int64)
         if len(matched_t):
             points_yaw[matched_t] = dets.points_yaw_rad[matched_d]
-        alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= cfg.association.max_coast_frames]
+        ac = cfg.association
+        alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= ac.max_coast_frames]
+        if ac.reid_max_frames > 0:
+            self.lost += [
+                tr for tr in self.tracks if tr.misses > ac.max_coast_frames and tr.hits >= ac.reid_min_hits
+            ]
+            self.lost = [tr for tr in self.lost if tr.misses <= ac.max_coast_frames + ac.reid_max_frames]
         self.tracks = [self.tracks[k] for k in alive]
         points_yaw, num_points = points_yaw[alive], num_points[alive]
         new = assoc.unmatched_detections
-        if cfg.association.suppress_births_in_tracks and len(new) and self.tracks:
-            new = new[~_inside_track_boxes(dets.center_m[new, :2], self.tracks, cfg.detection.box_size_m)]
+        if ac.suppress_births_in_tracks and len(new) and self.tracks:
+            inside = _inside_track_boxes(
+                dets.center_m[new, :2], self.tracks, cfg.detection.box_size_m, ac.suppress_margin_m
+            )
+            new = new[~inside]
+        if len(new) and self.lost:
+            revived, new = self._reidentify(new, dets, timestamp_ns)
+            points_yaw = np.r_[points_yaw, dets.points_yaw_rad[revived]]
+            num_points = np.r_[num_points, dets.num_points[revived]]
         for j in new:
             kf = motion.make_kalman_filter(
                 dets.center_m[j, :2],
@@ -416,6 +438,44 @@ class Tracker:
             np.setdiff1d(assoc.unmatched_detections, extra[:, 1]),
             np.r_[assoc.distances_m, second.distances_m],
         )
+
+    def _reidentify(
+        self, new: np.ndarray, dets: Detections, timestamp_ns: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Births vs lost tracks: a detection within the lost track's predicted position gate
+        (Mahalanobis on the Kalman position covariance, ``reid_chi2``; at least ``gate_m``, at most
+        ``reid_max_gate_m``) revives that track with its old id instead of starting a new one.
+
+        Returns the revived detections (their tracks are appended to ``self.tracks``, in order)
+        and the detections left to start new tracks."""
+        ac = self.config.association
+        xy = dets.center_m[new, :2]
+        l_xy = np.array([tr.xy for tr in self.lost])
+        diff = xy[None, :, :] - l_xy[:, None, :]  # (L, K, 2)
+        cov = np.array([tr.kf.P[:2, :2] + tr.kf.R[:2, :2] for tr in self.lost])
+        inv = np.linalg.inv(cov)
+        d2 = np.einsum("lki,lij,lkj->lk", diff, inv, diff)
+        dist = np.hypot(diff[..., 0], diff[..., 1])
+        ok = ((d2 <= ac.reid_chi2) | (dist <= ac.gate_m)) & (dist <= ac.reid_max_gate_m)
+        if not ok.any():
+            return np.zeros(0, dtype=np.int64), new
+        cost = np.where(ok, np.sqrt(d2), 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        keep = ok[rows, cols]
+        rows, cols = rows[keep], cols[keep]
+        for li, k in zip(rows, cols):
+            tr, j = self.lost[li], new[k]
+            motion.update(tr.kf, dets.center_m[j, :2], None)
+            tr.z_m = float(dets.center_m[j, 2])
+            tr.last_points_xy = dets.points_xy[j]
+            tr.last_seen_ns = int(timestamp_ns)
+            tr.num_points = int(dets.num_points[j])
+            tr.hits += 1
+            tr.misses = 0
+            self.tracks.append(tr)
+        taken = set(rows.tolist())
+        self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
+        return new[cols], np.delete(new, cols)
 
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
