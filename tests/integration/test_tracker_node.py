@@ -125,6 +125,8 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
                     "sensors:=[lidar, poses]",
                     "-p",
                     "start_paused:=true",
+                    "-p",
+                    "loop:=true",  # a late discovery match costs sweeps of one pass, not the test
                 ]
             )
         )
@@ -140,7 +142,7 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
         future = resume.call_async(Trigger.Request())
         assert _spin([tracker, ros_node], future.done, 10.0) and future.result().success
         n_sweeps = len(replay_sweeps(log_dir))
-        ok = _spin([tracker, ros_node], lambda: len(got) >= n_sweeps - 2, 60.0)
+        ok = _spin([tracker, ros_node], lambda: len(got) >= n_sweeps, 60.0)
         assert ok, (
             f"{len(got)} track messages; tracker saw {tracker.n_received} sweeps, {tracker.n_no_pose} without pose"
         )
