@@ -15,7 +15,7 @@ ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 export ROS_DOMAIN_ID
 export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 
-.PHONY: setup venv deps msgs pkgs test lint format demo bench models clean
+.PHONY: setup venv deps msgs pkgs test lint format demo bench bench-av2-venv models clean
 
 setup: deps msgs pkgs
 	@$(PY) -c "import rclpy, argo_msgs.msg, argo_msgs.srv, tf2_msgs.msg; print('setup: ok')"
@@ -63,9 +63,15 @@ format:
 demo:
 	$(VENV)/bin/argo-demo --out out/demo $(if $(LOG),--log $(LOG)) $(if $(MAP),--map $(MAP)) $(DEMO_ARGS)
 
-# Every benchmark; writes bench/results.json and prints a table.
+# Every benchmark; writes bench/results.json and prints a table. With .venv-bench present
+# (make bench-av2-venv) the map benchmark also runs av2-api side by side.
 bench:
 	$(PY) bench/run_all.py --out bench/results.json
+
+bench-av2-venv:
+	test -x .venv-bench/bin/python || $(PYTHON) -m venv .venv-bench
+	echo "$(CURDIR)/$(VENV)/lib/python3.11/site-packages" > .venv-bench/lib/python3.11/site-packages/zz_main.pth
+	.venv-bench/bin/pip install -q --no-deps -r requirements-bench.txt
 
 # Trains every learned forecasting model into models/ (git-ignored).
 models:

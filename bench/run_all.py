@@ -15,6 +15,10 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+# av2-api lives in its own venv (it installs opencv-python beside our headless build): see
+# requirements-bench.txt and `make bench-av2-venv`.
+AV2_PYTHON = HERE.parent / ".venv-bench" / "bin" / "python"
+AV2_BENCHES = {"bench_map_server.py"}
 ORDER = [
     "bench_log_player.py",
     "bench_log2bag.py",
@@ -47,7 +51,10 @@ def main() -> int:
     for script in scripts:
         print(f"=== {script.name}", flush=True)
         t0 = time.monotonic()
-        rc = subprocess.call([sys.executable, str(script)], env=env)
+        python = sys.executable
+        if script.name in AV2_BENCHES and AV2_PYTHON.exists():
+            python = str(AV2_PYTHON)  # the side-by-side av2-api figures (make bench-av2-venv)
+        rc = subprocess.call([python, str(script)], env=env)
         status[script.name] = f"rc={rc} in {time.monotonic() - t0:.0f} s"
     results = json.loads(out.read_text()) if out.exists() else {}
     results["_runs"] = status

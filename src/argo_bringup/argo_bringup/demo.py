@@ -97,7 +97,7 @@ def city_of(log_dir: Path) -> str:
 def choose_method(requested: str | None, models_dir: Path) -> str:
     if requested:
         return requested
-    if (models_dir / "best").is_dir():
+    if (models_dir / "best.pt").is_file():
         return "best"
     return "nn_map_prune" if argoverse_data_dir() is not None else "const_vel"
 
