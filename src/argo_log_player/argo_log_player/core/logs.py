@@ -39,6 +39,13 @@ from argo_log_player.core.errors import CalibrationError, FrameReadError, LogFor
 from argo_log_player.core.ply import read_ply_vertices
 from argo_log_player.core.poses import PoseTrajectory
 
+#: The columns of an AV2 ``annotations.feather`` the readers use (cuboids in the egovehicle frame,
+#: scalar-first quaternions); ``num_interior_pts`` is read too when present.
+AV2_ANNOTATION_COLUMNS = (
+    "timestamp_ns", "track_uuid", "category", "length_m", "width_m", "height_m",
+    "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m",
+)  # fmt: skip
+
 #: PointCloud2 layout of AV1 sweeps: 18 bytes a point.
 AV1_POINT_DTYPE = np.dtype(
     {"names": ["x", "y", "z", "intensity", "laser_number"], "formats": ["<f4", "<f4", "<f4", "<f4", "<u2"]}
@@ -510,10 +517,8 @@ class Av2SensorLog(LogReader):
         self._ann_starts = np.zeros(1, dtype=np.int64)
         if not path.is_file():
             return
-        cols = ("timestamp_ns", "track_uuid", "category", "length_m", "width_m", "height_m",
-                "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m")  # fmt: skip
         try:
-            t = _read_table(path, cols)
+            t = _read_table(path, AV2_ANNOTATION_COLUMNS)
         except FrameReadError as exc:
             self.warnings.append(f"{exc}; ground truth disabled")
             return

@@ -18,6 +18,7 @@ import pyarrow.feather as feather
 from scipy.spatial.transform import Rotation
 
 from argo_log_player.core.calibration import RING_CAMERAS, STEREO_CAMERAS
+from argo_log_player.core.logs import AV2_ANNOTATION_COLUMNS
 from argo_log_player.core.ply import write_ply
 
 T0_NS = 315_970_000_000_000_000
@@ -227,25 +228,7 @@ def write_av2_log(
         ),
         d / "city_SE3_egovehicle.feather",
     )
-    rows: dict[str, list] = {
-        c: []
-        for c in (
-            "timestamp_ns",
-            "track_uuid",
-            "category",
-            "length_m",
-            "width_m",
-            "height_m",
-            "qw",
-            "qx",
-            "qy",
-            "qz",
-            "tx_m",
-            "ty_m",
-            "tz_m",
-            "num_interior_pts",
-        )
-    }
+    rows: dict[str, list] = {c: [] for c in (*AV2_ANNOTATION_COLUMNS, "num_interior_pts")}
     for ts in sweep_ts:
         q, t = ego_pose((ts - t0_ns) * 1e-9)
         for k, lab in enumerate(_labels((ts - t0_ns) * 1e-9, q, t, DEFAULT_TRACKS)):

@@ -18,6 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from argo_common.core.classes import to_av1_class
 from argo_common.core.se3 import SE3, quat_wxyz_to_xyzw
+from argo_log_player.core.logs import AV2_ANNOTATION_COLUMNS
 from argo_log_player.core.poses import PoseTrajectory
 from argo_map_server.core import ArgoverseMap, MapError
 from argo_synth.core.errors import ScenarioError
@@ -26,21 +27,7 @@ from argo_synth.core.raycast import Cuboids
 from argo_synth.core.scene import Frame, Scenario
 
 ANNOTATION_FILES = ("annotations.feather", "annotations_with_ego.feather")
-ANNOTATION_COLUMNS = (
-    "timestamp_ns",
-    "track_uuid",
-    "category",
-    "length_m",
-    "width_m",
-    "height_m",
-    "qw",
-    "qx",
-    "qy",
-    "qz",
-    "tx_m",
-    "ty_m",
-    "tz_m",
-)
+ANNOTATION_COLUMNS = AV2_ANNOTATION_COLUMNS
 POSE_COLUMNS = ("timestamp_ns", "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m")
 
 
