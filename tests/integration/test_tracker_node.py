@@ -138,6 +138,7 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
             assert _spin([tracker, ros_node], future.done, 10.0) and future.result().success
             ros_node.destroy_client(resume)
             if not _spin([tracker, ros_node], lambda: tracker.n_received > 0, 20.0):
+                procs.remove(player)
                 print(
                     f"attempt {attempt}: no sweep reached the tracker; player said:\n{_stop(player)[-2000:]}"
                 )
