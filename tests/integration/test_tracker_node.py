@@ -57,25 +57,29 @@ def _stop(proc: subprocess.Popen) -> str:
     return out or ""
 
 
-def _spin(nodes, predicate, timeout_s: float) -> bool:
-    """Spin on a MultiThreadedExecutor in a thread (the tracker calls services from its worker)."""
-    executor = MultiThreadedExecutor(num_threads=3)
-    for n in nodes:
-        executor.add_node(n)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + timeout_s
-    try:
+class _Spinner:
+    """One MultiThreadedExecutor spinning the nodes in a thread for the whole test (the tracker
+    calls services from its worker); ``wait`` polls a predicate against a deadline."""
+
+    def __init__(self, nodes) -> None:
+        self.executor = MultiThreadedExecutor(num_threads=3)
+        for n in nodes:
+            self.executor.add_node(n)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def wait(predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
         while not predicate():
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.05)
         return True
-    finally:
-        executor.shutdown()
-        thread.join(timeout=10)
-        for n in nodes:
-            executor.remove_node(n)
+
+    def stop(self) -> None:
+        self.executor.shutdown()
+        self.thread.join(timeout=10)
 
 
 def replay_sweeps(log_dir: Path) -> list[int]:
@@ -109,9 +113,10 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
     ros_node.create_subscription(
         Float32, "/argo/tracker/step_ms", lambda m: step_ms.append(m.data), RELIABLE_QOS
     )
+    spinner = _Spinner([tracker, ros_node])
     try:
         if map_source == "map_server":  # wait for the services before the replay starts
-            assert _spin([tracker, ros_node], lambda: tracker.local_map_cli.service_is_ready(), 30.0)
+            assert spinner.wait(lambda: tracker.local_map_cli.service_is_ready(), 30.0)
         from std_srvs.srv import Trigger
 
         player_cmd = [
@@ -122,28 +127,27 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
         ]  # fmt: skip
         n_sweeps = len(replay_sweeps(log_dir))
         ok = False
-        # In 2 of ~8 full-suite runs of a fresh clone the tracker received no sweep at all from an
-        # otherwise healthy player (never reproduced in isolation); a second player process then
-        # delivers. The attempt count is part of the failure message.
+        # Fresh-clone full-suite runs twice saw no sweep reach the tracker (the test then created a
+        # new executor per wait; it now spins one for the whole test). A second player process is
+        # the fallback; the attempt number is part of the failure message.
         for attempt in (1, 2):
             player = _start(player_cmd)
             procs.append(player)
             resume = ros_node.create_client(Trigger, "/log_player/resume")
-            assert _spin(
-                [tracker, ros_node],
+            assert spinner.wait(
                 lambda r=resume: r.service_is_ready() and tracker.count_publishers("/argo/lidar/points") > 0,
                 30.0,
             )
             future = resume.call_async(Trigger.Request())
-            assert _spin([tracker, ros_node], future.done, 10.0) and future.result().success
+            assert spinner.wait(future.done, 10.0) and future.result().success
             ros_node.destroy_client(resume)
-            if not _spin([tracker, ros_node], lambda: tracker.n_received > 0, 20.0):
+            if not spinner.wait(lambda: tracker.n_received > 0, 20.0):
                 procs.remove(player)
                 print(
                     f"attempt {attempt}: no sweep reached the tracker; player said:\n{_stop(player)[-2000:]}"
                 )
                 continue
-            ok = _spin([tracker, ros_node], lambda: len(got) >= n_sweeps, 60.0)
+            ok = spinner.wait(lambda: len(got) >= n_sweeps, 60.0)
             break
         assert ok, (
             f"{len(got)} track messages; tracker saw {tracker.n_received} sweeps, {tracker.n_no_pose} "
@@ -151,6 +155,7 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
         )
     finally:
         logs = [_stop(p) for p in procs]
+        spinner.stop()
         tracker.destroy_node()
     log = open_log(log_dir)
     stamps = {int(t) for t in log.lidar_timestamps_ns}
