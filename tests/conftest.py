@@ -9,13 +9,11 @@ from pathlib import Path
 
 import pytest
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-
 # DDS must never leave loopback, even when pytest is started without the Makefile. These must be
 # set before the first rclpy.init() of the process (Fast DDS reads them at participant creation).
-os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO_ROOT / "config" / "fastdds_loopback.xml"))
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+from argo_common.core.dds import with_loopback_defaults
+
+with_loopback_defaults(os.environ)
 
 from argo_common.core.data import argoverse_data_dir  # noqa: E402
 

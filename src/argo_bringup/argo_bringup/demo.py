@@ -25,9 +25,9 @@ from typing import Any
 from argo_bringup.core.launcher import LaunchError, ProcessLauncher
 from argo_bringup.core.pipeline import NODES, node_spec
 from argo_common.core.data import argoverse_data_dir
+from argo_common.core.dds import with_loopback_defaults
 
 REPO = Path(__file__).resolve().parents[3]
-DEFAULT_PROFILE = REPO / "config" / "fastdds_loopback.xml"
 # log_player_node logs this line when a replay without loop has ended
 REPLAY_FINISHED = "replay finished"
 SHUTDOWN_ORDER = ["log_player", "tracker_node", "forecaster_node", "map_server", "bag_recorder"]
@@ -38,11 +38,7 @@ def log(msg: str) -> None:
 
 
 def loopback_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(DEFAULT_PROFILE))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
-    return env
+    return dict(with_loopback_defaults(dict(os.environ)))
 
 
 # -- 1. the demo log -----------------------------------------------------------------------------
