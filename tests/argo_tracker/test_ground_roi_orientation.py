@@ -58,6 +58,29 @@ def test_tile_lookup_row_major_lower_left() -> None:
     assert grown.layer_mask(np.array([[102.0, 204.6]]), "driveable_area")[0]  # 0.4 m off the edge
 
 
+def test_cells_of_ego_points_match_the_city_lookup() -> None:
+    """The tracker's fused ROI lookup (float32 egovehicle columns + pose -> tile cells) answers
+    what the city-frame lookup of the transformed points answers, including off-tile and NaN."""
+    from scipy.spatial.transform import Rotation
+
+    from argo_common.core.se3 import SE3
+
+    t = _tile()
+    pose = SE3(Rotation.from_euler("z", 0.7).as_matrix(), np.array([110.0, 210.0, 3.0]))
+    rng = np.random.default_rng(0)
+    ego = rng.uniform(-15, 15, (5000, 3)).astype(np.float32)
+    ego[0] = np.nan
+    flat, inside = t.cells_of_ego_points(ego[:, 0], ego[:, 1], ego[:, 2], pose)
+    city = pose.transform_points(ego[1:].astype(np.float64))
+    drive, _ = t.layers_at_cells(flat)
+    assert not inside[0]
+    ref = t.layer_mask(city[:, :2], "driveable_area")
+    assert 0.1 < ref.mean() < 0.8 and 0.1 < (~inside).mean() < 0.9
+    assert ((drive & inside)[1:] == ref).mean() > 0.999  # float32 rounding at cell edges only
+    h = t.ground_height_at_cells(flat[1:][inside[1:]])
+    np.testing.assert_array_equal(np.isnan(h), np.isnan(t.ground_height_at(city[inside[1:], :2])))
+
+
 def test_tiled_map_refetches_near_the_edge() -> None:
     calls = []
 

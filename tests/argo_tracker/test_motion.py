@@ -50,3 +50,34 @@ def test_static_model_keeps_zero_velocity() -> None:
         update(kf, np.array([5.1, 4.9]), None)
     assert np.all(kf.x[2:4] == 0.0)
     np.testing.assert_allclose(kf.x[:2], [5.1, 4.9], atol=0.05)
+
+
+def test_batched_kalman_equals_filterpy_per_filter() -> None:
+    """predict_batch / update_batch (the tracker's per-sweep path) give exactly filterpy's
+    predict / update on each filter, with and without ICP velocities, cv and static models."""
+    import copy
+
+    from argo_tracker.core.motion import predict_batch, update_batch
+
+    rng = np.random.default_rng(3)
+    kfs = [
+        make_kalman_filter(rng.normal(size=2) * 10, m, initial_velocity=rng.normal(size=2))
+        for m in ("cv", "cv", "static", "cv")
+    ]
+    for kf in kfs:
+        for _ in range(3):
+            predict(kf, 0.1)
+            update(kf, kf.x[:2] + rng.normal(size=2), rng.normal(size=2))
+    one, batch = copy.deepcopy(kfs), copy.deepcopy(kfs)
+    for kf in one:
+        predict(kf, 0.15)
+    predict_batch(batch, 0.15)
+    xy, v = rng.normal(size=(4, 2)), rng.normal(size=(4, 2))
+    has_v = np.array([True, False, True, True])
+    for k, kf in enumerate(one):
+        update(kf, xy[k], v[k] if has_v[k] else None)
+    update_batch(batch, xy, v, has_v)
+    for a, b in zip(one, batch):
+        np.testing.assert_allclose(b.x, a.x, atol=1e-12)
+        np.testing.assert_allclose(b.P, a.P, atol=1e-12)
+    assert np.all(batch[2].x[2:] == 0.0)

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from argo_common.core.se3 import SE3
 from argo_common.core.typing import NDArrayFloat
 from argo_tracker.core.errors import MapUnavailableError
 
@@ -81,6 +82,47 @@ class MapTile:
         flat = row * self.shape[1] + col
         return self.driveable.ravel().take(flat) & inside, self.roi.ravel().take(flat) & inside
 
+    def cells_of_ego_points(
+        self, x: np.ndarray, y: np.ndarray, z: np.ndarray, city_SE3_egovehicle: SE3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(flat cell index (N,) int32, inside (N,) bool) of egovehicle points given as columns.
+
+        The city transform and the cell lookup are one pass in the columns' own dtype (float32
+        for LiDAR sweeps), relative to the tile origin, so no (N, 3) float64 city copy of the
+        whole sweep is made (sub-millimetre rounding at 260 m tile size). Outside cells get a
+        clipped index and inside=False.
+        """
+        h, w = self.shape
+        dtype = np.result_type(x.dtype, np.float32)
+        inv = 1.0 / self.resolution_m
+        a = (city_SE3_egovehicle.rotation[:2] * inv).astype(dtype)
+        b = ((city_SE3_egovehicle.translation[:2] - self.origin_xy) * inv).astype(dtype)
+        fx = x * a[0, 0]
+        fx += y * a[0, 1]
+        fx += z * a[0, 2]
+        fx += b[0]
+        fy = x * a[1, 0]
+        fy += y * a[1, 1]
+        fy += z * a[1, 2]
+        fy += b[1]
+        with np.errstate(invalid="ignore"):
+            inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)
+            col = fx.astype(np.int32)  # truncation == floor where inside; NaN: clipped below
+            flat = fy.astype(np.int32)
+        np.clip(col, 0, w - 1, out=col)
+        np.clip(flat, 0, h - 1, out=flat)
+        flat *= w
+        flat += col
+        return flat, inside
+
+    def layers_at_cells(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(driveable, roi) of flat cell indices (from ``cells_of_ego_points``)."""
+        return self.driveable.ravel().take(flat), self.roi.ravel().take(flat)
+
+    def ground_height_at_cells(self, flat: np.ndarray) -> NDArrayFloat:
+        """Ground height (float64, NaN unknown) of flat cell indices inside the tile."""
+        return self.ground_height.ravel().take(flat).astype(np.float64)
+
     def ground_height_at(self, xy: NDArrayFloat) -> NDArrayFloat:
         row, col, inside = self.cell_index(xy)
         h = self.ground_height[row, col].astype(np.float64)
@@ -114,6 +156,11 @@ class TrackerMap(Protocol):
     def layer_mask(self, xy: NDArrayFloat, layer: str) -> np.ndarray: ...
     def layer_masks(self, xy: NDArrayFloat) -> tuple[np.ndarray, np.ndarray]: ...
     def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat: ...
+    def cells_of_ego_points(
+        self, x: np.ndarray, y: np.ndarray, z: np.ndarray, city_SE3_egovehicle: SE3
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    def layers_at_cells(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def ground_height_at_cells(self, flat: np.ndarray) -> NDArrayFloat: ...
     def lane_info(self, xy: NDArrayFloat) -> LaneInfo: ...
 
 
@@ -180,6 +227,17 @@ class TiledMap:
 
     def ground_height(self, xy: NDArrayFloat) -> NDArrayFloat:
         return self._tile().ground_height_at(xy)
+
+    def cells_of_ego_points(
+        self, x: np.ndarray, y: np.ndarray, z: np.ndarray, city_SE3_egovehicle: SE3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return self._tile().cells_of_ego_points(x, y, z, city_SE3_egovehicle)
+
+    def layers_at_cells(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._tile().layers_at_cells(flat)
+
+    def ground_height_at_cells(self, flat: np.ndarray) -> NDArrayFloat:
+        return self._tile().ground_height_at_cells(flat)
 
     def lane_info(self, xy: NDArrayFloat) -> LaneInfo:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

@@ -25,19 +25,19 @@ class IcpResult:
     inlier_fraction: NDArrayFloat  # (K,)
 
 
-def _pad(
-    clouds: list[NDArrayFloat], max_points: int, rng: np.random.Generator
-) -> tuple[NDArrayFloat, np.ndarray]:
-    n = max(1, min(max_points, max((len(c) for c in clouds), default=1)))
-    out = np.zeros((len(clouds), n, 2))
-    valid = np.zeros((len(clouds), n), dtype=bool)
-    for k, c in enumerate(clouds):  # one slice per track
-        c = np.asarray(c, dtype=np.float64)[:, :2]
-        if len(c) > n:
-            c = c[rng.choice(len(c), n, replace=False)]
-        out[k, : len(c)] = c
-        valid[k, : len(c)] = True
-    return out, valid
+def _pad(clouds: list[NDArrayFloat], max_points: int) -> tuple[NDArrayFloat, np.ndarray]:
+    """(K, n, 2) padded clouds and their (K, n) validity; a cloud longer than ``n`` is
+    subsampled at evenly spaced indices (its points come in scan order, so the sample spreads
+    over the whole segment). One gather for all clouds, no loop over them."""
+    lens = np.fromiter((len(c) for c in clouds), dtype=np.int64, count=len(clouds))
+    n = max(1, min(max_points, int(lens.max(initial=1))))
+    flat = np.concatenate([np.asarray(c, dtype=np.float64)[:, :2] for c in clouds] + [np.zeros((1, 2))])
+    starts = np.r_[0, np.cumsum(lens)[:-1]]
+    m = np.minimum(lens, n)[:, None]
+    j = np.arange(n)[None, :]
+    valid = j < m
+    pick = np.where(valid, starts[:, None] + (j * lens[:, None]) // np.maximum(m, 1), len(flat) - 1)
+    return flat[pick], valid
 
 
 def icp_2d_batch(
@@ -47,7 +47,6 @@ def icp_2d_batch(
     iterations: int = 8,
     max_points: int = 64,
     max_correspondence_m: float = 1.0,
-    rng: np.random.Generator | None = None,
 ) -> IcpResult:
     """Rigid 2D motions aligning each ``source[k]`` onto ``target[k]`` (point-to-point ICP).
 
@@ -56,9 +55,8 @@ def icp_2d_batch(
     k_n = len(source)
     if k_n == 0:
         return IcpResult(np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
-    rng = np.random.default_rng(0) if rng is None else rng
-    src, src_ok = _pad(source, max_points, rng)
-    dst, dst_ok = _pad(target, max_points, rng)
+    src, src_ok = _pad(source, max_points)
+    dst, dst_ok = _pad(target, max_points)
     yaw = np.zeros(k_n)
     t = (
         np.zeros((k_n, 2))
@@ -167,3 +165,46 @@ def update(kf: KalmanFilter, xy: NDArrayFloat, velocity: NDArrayFloat | None) ->
         kf.update(np.r_[xy, kf.x[2:4]], R=r)
     else:
         kf.update(np.r_[xy, velocity])
+
+
+def predict_batch(kfs: list[KalmanFilter], dt_s: float) -> None:
+    """``predict`` for many filters at once (the same equations as ``KalmanFilter.predict``:
+    x = F x, P = F P F' + Q), as stacked (T, 4) / (T, 4, 4) arrays written back to each filter."""
+    for model in {kf.model for kf in kfs}:
+        group = [kf for kf in kfs if kf.model == model]
+        for accel_var in {float(kf.accel_var) for kf in group}:
+            sub = [kf for kf in group if float(kf.accel_var) == accel_var]
+            f, q = _transition(model, round(max(float(dt_s), 1e-3), 6), accel_var)
+            x = np.stack([kf.x for kf in sub]) @ f.T
+            p = f @ np.stack([kf.P for kf in sub]) @ f.T + q
+            for k, kf in enumerate(sub):
+                kf.x, kf.P = x[k], p[k]
+
+
+def update_batch(
+    kfs: list[KalmanFilter], xy: NDArrayFloat, velocity: NDArrayFloat, has_velocity: np.ndarray
+) -> None:
+    """``update`` for many filters at once: (T, 2) positions, (T, 2) velocities used where
+    ``has_velocity`` (T,) (else position only, as in ``update``). The equations of
+    ``KalmanFilter.update`` with H = I (gain K = P (P + R)^-1, Joseph-form covariance), on stacked
+    arrays written back to each filter."""
+    n = len(kfs)
+    if n == 0:
+        return
+    x = np.stack([kf.x for kf in kfs])
+    p = np.stack([kf.P for kf in kfs])
+    r = np.stack([kf.R for kf in kfs]).copy()
+    static = np.array([kf.model == "static" for kf in kfs])
+    z = np.empty((n, 4))
+    z[:, :2] = xy
+    use_v = np.asarray(has_velocity, dtype=bool) & ~static
+    z[:, 2:] = np.where(use_v[:, None], velocity, np.where(static[:, None], 0.0, x[:, 2:]))
+    no_v = ~use_v & ~static  # position only: the velocity rows carry the prediction, no weight
+    r[no_v, 2, 2] = r[no_v, 3, 3] = 1e8
+    gain = p @ np.linalg.inv(p + r)
+    x = x + np.einsum("tij,tj->ti", gain, z - x)
+    i_kh = np.eye(4)[None] - gain
+    p = i_kh @ p @ i_kh.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
+    x[static, 2:] = 0.0
+    for k, kf in enumerate(kfs):
+        kf.x, kf.P = x[k], p[k]

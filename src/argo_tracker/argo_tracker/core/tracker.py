@@ -27,7 +27,7 @@ from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
 from argo_tracker.core.orientation import choose_heading
-from argo_tracker.core.roi import roi_mask, segments_on_driveable
+from argo_tracker.core.roi import segments_on_driveable
 from argo_tracker.core.segmentation import segment_points
 
 STAGES = ("roi", "ground", "segmentation", "detection", "association", "motion", "orientation")
@@ -123,6 +123,14 @@ def _transform(t: SE3, p: NDArrayFloat) -> NDArrayFloat:
     return out
 
 
+def _centroids(clouds: list[NDArrayFloat]) -> NDArrayFloat:
+    """(K, 2) mean of each (n_k, 2) cloud, by one concatenation and ``np.add.reduceat``."""
+    lens = np.fromiter((len(c) for c in clouds), dtype=np.int64, count=len(clouds))
+    flat = np.concatenate(clouds)[:, :2]
+    starts = np.r_[0, np.cumsum(lens)[:-1]]
+    return np.add.reduceat(flat, starts, axis=0) / np.maximum(lens, 1)[:, None]
+
+
 def _inside_track_boxes(
     xy: NDArrayFloat, tracks: list[Track], box_size_m: tuple[float, float, float], margin_m: float = 0.3
 ) -> np.ndarray:
@@ -179,30 +187,42 @@ class Tracker:
 
         # 1. ROI ---------------------------------------------------------------------------------
         t0 = time.perf_counter()
-        cols = sweep_columns(points_ego)
-        idx = np.flatnonzero(range_mask_columns(cols, cfg.roi.max_range_m))
-        p_city = _transform_columns(city_SE3_egovehicle, cols, idx)
+        # Contiguous columns (a structured sweep's fields are strided): every pass below is cheaper.
+        cols = tuple(np.ascontiguousarray(c) for c in sweep_columns(points_ego))
+        in_range = range_mask_columns(cols, cfg.roi.max_range_m)
 
         def xyz(sel: np.ndarray) -> NDArrayFloat:  # egovehicle points, built only where needed
             return np.stack([c[sel] for c in cols], axis=1).astype(np.float64)
 
         ego_xy = city_SE3_egovehicle.translation[:2]
+        cells = None
         if self.map is not None:
             # Map I/O (a new tile every few tens of metres) is timed apart from the processing.
             t_map = time.perf_counter()
             self.map.prepare(ego_xy)
             timings["map_fetch"] = (time.perf_counter() - t_map) * 1e3
-            keep, on_drive = roi_mask(p_city, self.map, cfg.roi.layer)
-            idx, p_city, on_drive = idx[keep], p_city[keep], on_drive[keep]
+            # Raster cells straight from the egovehicle columns; the float64 city points are
+            # built only for the points kept (a quarter of a real sweep).
+            flat, inside = self.map.cells_of_ego_points(*cols, city_SE3_egovehicle)
+            drive, roi = self.map.layers_at_cells(flat)
+            keep = in_range & inside & (drive if cfg.roi.layer == "driveable_area" else roi)
+            idx = np.flatnonzero(keep)
+            on_drive, cells = drive[idx], flat[idx]
         else:
+            idx = np.flatnonzero(in_range)
             on_drive = np.ones(len(idx), dtype=bool)
+        p_city = _transform_columns(city_SE3_egovehicle, cols, idx)
         roi_index = idx
         timings["roi"] = (time.perf_counter() - t0) * 1e3 - timings.get("map_fetch", 0.0)
 
         # 2. Ground ------------------------------------------------------------------------------
         t0 = time.perf_counter()
         if cfg.ground.method == "map" and self.map is not None:
-            h = self.map.ground_height(p_city[:, :2])
+            h = (
+                self.map.ground_height(p_city[:, :2])
+                if cells is None
+                else self.map.ground_height_at_cells(cells)
+            )
             is_ground, above = map_ground_mask(p_city, h, cfg.ground.threshold_m)
             unknown = ~np.isfinite(above)
             if np.any(unknown):  # no map height here: fall back to a plane fit for those points
@@ -276,10 +296,8 @@ class Tracker:
 
         # 5. Association (on predicted positions) -------------------------------------------------
         t0 = time.perf_counter()
-        for tr in self.tracks:
-            motion.predict(tr.kf, dt_s)
+        motion.predict_batch([tr.kf for tr in self.tracks] + [tr.kf for tr in self.lost], dt_s)
         for tr in self.lost:
-            motion.predict(tr.kf, dt_s)
             tr.misses += 1
         track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
         assoc = associate(track_xy, dets.center_m[:, :2], cfg.association.gate_m)
@@ -290,12 +308,12 @@ class Tracker:
         t0 = time.perf_counter()
         mc = cfg.motion
         matched_t, matched_d = assoc.matches[:, 0], assoc.matches[:, 1]
-        velocities: list[NDArrayFloat | None] = [None] * len(matched_t)
+        velocities = np.zeros((len(matched_t), 2))
+        has_velocity = np.zeros(len(matched_t), dtype=bool)
         if mc.icp_enabled and mc.model == "cv" and len(matched_t):
             src = [self.tracks[i].last_points_xy for i in matched_t]
             dst = [dets.points_xy[j] for j in matched_d]
-            c_prev = np.array([s.mean(axis=0) for s in src])
-            c_cur = np.array([d.mean(axis=0) for d in dst])
+            c_prev, c_cur = _centroids(src), _centroids(dst)
             res = motion.icp_2d_batch(
                 src,
                 dst,
@@ -303,29 +321,28 @@ class Tracker:
                 mc.icp_iterations,
                 mc.icp_max_points,
                 mc.icp_max_correspondence_m,
-                self._rng,
             )
             cy, sy = np.cos(res.yaw_rad), np.sin(res.yaw_rad)
             moved = np.stack(
                 [cy * c_prev[:, 0] - sy * c_prev[:, 1], sy * c_prev[:, 0] + cy * c_prev[:, 1]], -1
             )
             shift = moved + res.translation_m - c_prev
-            for k, i in enumerate(matched_t):
-                tr = self.tracks[i]
-                gap_s = max((timestamp_ns - tr.last_seen_ns) * 1e-9, 1e-3)
-                v = shift[k] / gap_s
-                # A single face (a line of points) slides along itself: ICP cannot see that motion.
-                well_posed = dets.extent_m[matched_d[k], 1] >= mc.icp_min_width_m
-                ok = (
-                    res.inlier_fraction[k] >= 0.5
-                    and res.rmse_m[k] <= 0.35
-                    and np.hypot(*v) <= mc.max_speed_mps
-                )
-                if ok and well_posed:
-                    velocities[k] = v
-        for k, (i, j) in enumerate(zip(matched_t, matched_d)):
+            last_seen = np.array([self.tracks[i].last_seen_ns for i in matched_t], dtype=np.int64)
+            gap_s = np.maximum((timestamp_ns - last_seen) * 1e-9, 1e-3)
+            velocities = shift / gap_s[:, None]
+            # A single face (a line of points) slides along itself: ICP cannot see that motion.
+            well_posed = dets.extent_m[matched_d, 1] >= mc.icp_min_width_m
+            has_velocity = (
+                (res.inlier_fraction >= 0.5)
+                & (res.rmse_m <= 0.35)
+                & (np.hypot(velocities[:, 0], velocities[:, 1]) <= mc.max_speed_mps)
+                & well_posed
+            )
+        motion.update_batch(
+            [self.tracks[i].kf for i in matched_t], dets.center_m[matched_d, :2], velocities, has_velocity
+        )
+        for i, j in zip(matched_t.tolist(), matched_d.tolist()):
             tr = self.tracks[i]
-            motion.update(tr.kf, dets.center_m[j, :2], velocities[k])
             tr.z_m = float(dets.center_m[j, 2])
             tr.last_points_xy = dets.points_xy[j]
             tr.last_seen_ns = int(timestamp_ns)
