@@ -188,7 +188,8 @@ class Tracker:
         # 1. ROI ---------------------------------------------------------------------------------
         t0 = time.perf_counter()
         # Contiguous columns (a structured sweep's fields are strided): every pass below is cheaper.
-        cols = tuple(np.ascontiguousarray(c) for c in sweep_columns(points_ego))
+        cx, cy, cz = sweep_columns(points_ego)
+        cols = (np.ascontiguousarray(cx), np.ascontiguousarray(cy), np.ascontiguousarray(cz))
         in_range = range_mask_columns(cols, cfg.roi.max_range_m)
 
         def xyz(sel: np.ndarray) -> NDArrayFloat:  # egovehicle points, built only where needed
@@ -203,7 +204,7 @@ class Tracker:
             timings["map_fetch"] = (time.perf_counter() - t_map) * 1e3
             # Raster cells straight from the egovehicle columns; the float64 city points are
             # built only for the points kept (a quarter of a real sweep).
-            flat, inside = self.map.cells_of_ego_points(*cols, city_SE3_egovehicle)
+            flat, inside = self.map.cells_of_ego_points(cols[0], cols[1], cols[2], city_SE3_egovehicle)
             drive, roi = self.map.layers_at_cells(flat)
             keep = in_range & inside & (drive if cfg.roi.layer == "driveable_area" else roi)
             idx = np.flatnonzero(keep)
