@@ -8,8 +8,9 @@ training), scored with :mod:`argo_forecaster.core.metrics` at K = 1 and 6 (``pre
 driveable area). Speed, over the first ``--n-timing`` val sequences, single process:
 
 - ``predict`` of one agent at K = 6 (what the node does per track), wall and thread-CPU medians;
-- for ``best``, that time split into the map's candidate centerlines, the feature build and the
-  network + mode selection; and the batched throughput (all val agents in one call).
+- for ``best``, the thread-CPU time per agent of its stages (map candidate centerlines, features,
+  network, mode selection) with the ``--n-timing`` agents forecast as one batch, as the node
+  forecasts the tracks of one tick; and the batched throughput (all val agents in one call).
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from _results import record
 from argo_common.core.data import argoverse_data_dir
 from argo_forecaster.core.data import load_split
 from argo_forecaster.core.learned import LEARNED_METHOD_NAMES, load_learned_forecaster
-from argo_forecaster.core.learned.lane_anchor import scene_features, select_modes, stack_features
+from argo_forecaster.core.learned.anchor_features import batch_features
+from argo_forecaster.core.learned.lane_anchor import select_modes_batch
 from argo_forecaster.core.learned.mapctx import candidate_centerlines
 from argo_forecaster.core.metrics import aggregate, score_forecast
 from argo_forecaster.core.registry import driveable_fn
@@ -51,17 +53,21 @@ def _med_ms(xs: list[float]) -> float:
 
 
 def _best_parts(f, map_api, scenes) -> dict[str, float]:  # type: ignore[no-untyped-def]
-    """Median thread-CPU ms of best's three stages for one agent."""
-    parts: dict[str, list[float]] = {"candidates": [], "features": [], "network": []}
-    for sc in scenes:
-        lines, _, c1 = _timed(candidate_centerlines, map_api, sc, f.hparams.n_candidates)
-        feats, _, c2 = _timed(lambda: stack_features([scene_features(sc, lines, f.hparams)]))  # noqa: B023
-        prob_traj, _, c3 = _timed(f._decode, feats)
-        _, _, c4 = _timed(select_modes, prob_traj[1][0], prob_traj[0][0], 6, f.hparams.nms_distance_m)
-        parts["candidates"].append(c1)
-        parts["features"].append(c2)
-        parts["network"].append(c3 + c4)
-    return {k: _med_ms(v) for k, v in parts.items()}
+    """Thread-CPU ms per agent of best's four stages, over ``scenes`` forecast as one batch
+    (what the node does with the tracks of one tick)."""
+    lines, _, c1 = _timed(
+        lambda: [candidate_centerlines(map_api, sc, f.hparams.n_candidates) for sc in scenes]
+    )
+    feats, _, c2 = _timed(batch_features, scenes, lines, f.hparams)
+    (prob, traj), _, c3 = _timed(f._decode, feats)
+    _, _, c4 = _timed(select_modes_batch, traj, prob, 6, f.hparams.nms_distance_m)
+    n = len(scenes)
+    return {
+        "candidates": 1000.0 * c1 / n,
+        "features": 1000.0 * c2 / n,
+        "network": 1000.0 * c3 / n,
+        "mode selection": 1000.0 * c4 / n,
+    }
 
 
 def main() -> int:
@@ -119,7 +125,9 @@ def main() -> int:
         )
         if name == "best":
             for part, ms in _best_parts(f, map_api, scenes[: args.n_timing]).items():
-                record("forecaster_learned", f"best {part} per agent cpu", ms, "ms", "median, thread CPU")
+                record(
+                    "forecaster_learned", f"best {part} per agent cpu", ms, "ms", f"batch of {args.n_timing}"
+                )
         print(flush=True)
     return 0
 

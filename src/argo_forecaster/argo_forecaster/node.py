@@ -326,12 +326,11 @@ class ForecasterNode(Node):
             if pool is not None:  # nn_map_prune: one driveable-area request for every agent's pool
                 sets = [pool(sc, self.k)[0].reshape(-1, 2) for _, sc, _, _, _ in scenes]
                 self.service_map.prefetch_driveable(sets, self.city_name)
+        forecasts = self._forecast_all([sc for _, sc, _, _, _ in scenes])
         out = []
-        for tid, scene, z, oid, label in scenes:
-            try:
-                fc = self.forecaster.predict(scene, self.k)
-            except (ForecasterError, ValueError, KeyError) as exc:
-                self.get_logger().error(f"track {tid}: forecast failed: {exc}", throttle_duration_sec=5.0)
+        for (tid, _, z, oid, label), fc in zip(scenes, forecasts, strict=True):
+            if isinstance(fc, Exception):
+                self.get_logger().error(f"track {tid}: forecast failed: {fc}", throttle_duration_sec=5.0)
                 continue
             out.append(forecast_to_msg(tid, oid, label, fc.top_k(self.k), z, TIME_STEP_S))
         self.last_forecast_ms = (time.perf_counter() - t0) * 1000.0
@@ -339,6 +338,24 @@ class ForecasterNode(Node):
         self.pub.publish(msg)
         self.markers.publish(forecasts_to_markers(msg))
         self.n_published += 1
+
+    def _forecast_all(self, scenes: list[Any]) -> list[Any]:
+        """One forecast (or the exception it raised) per scene: in one batch when the method
+        batches (``best``, the LSTMs), one scene at a time otherwise or when the batch fails
+        (so one bad track cannot take the others down)."""
+        batch = getattr(self.forecaster, "predict_batch", None)
+        if batch is not None:
+            try:
+                return list(batch(scenes, self.k))
+            except (ForecasterError, ValueError, KeyError):
+                pass
+        out: list[Any] = []
+        for scene in scenes:
+            try:
+                out.append(self.forecaster.predict(scene, self.k))
+            except (ForecasterError, ValueError, KeyError) as exc:
+                out.append(exc)
+        return out
 
 
 def main(args: list[str] | None = None) -> None:

@@ -21,7 +21,8 @@ candidate (``from_curvilinear``).
 When the map offers fewer candidates than wanted the remaining slots take the next neighbours
 along the available ones (round robin, best-ranked centerline first), so K forecasts are always
 returned; with no candidate at all (off the lane graph) ``nn_map_prune`` answers (``nn`` when the map has
-no driveable area). Probabilities
+no driveable area). Each centerline's guesses are the nearest neighbours whose forecast stays
+on the driveable area (among the ``DRIVEABLE_POOL`` × m nearest; our addition). Probabilities
 are proportional to ``1 / (1 + rank) · 1 / (distance + 0.1 m)``. Forecast offsets stay within a
 lane corridor of each candidate (``LANE_CORRIDOR_M``).
 """
@@ -191,6 +192,13 @@ class CurvilinearIndex:
 #: minFDE unchanged (6.89 -> 6.87 m K=1, 3.21 -> 3.20 m K=6).
 LANE_CORRIDOR_M = 1.5
 
+#: each centerline's guesses are the nearest of this many times as many neighbours that keep
+#: the forecast on the driveable area (the prune step of ``nn_map_prune`` applied to the prior's
+#: guesses; 1 = the paper's plain prior). Chosen on a holdout of the train split (last 400
+#: sequences, val untouched): K=6 DAC 0.948 -> 0.980 (1-G), 0.950 -> 0.979 (m-G), minFDE
+#: unchanged (3.23 m, 3.19 m).
+DRIVEABLE_POOL = 8
+
 #: a training trajectory's oracle frame is rejected when its arc length runs backwards by more
 #: than this per step, jumps forward more than MAX_STEP_M (60 m/s), or it strays MAX_OFFSET_M off
 MAX_BACKWARD_STEP_M = 1.0
@@ -319,6 +327,7 @@ class MapPriorNearestNeighbourForecaster:
         guesses: str = "one",
         max_candidates: int = 6,
         offset_limit_m: float | None = LANE_CORRIDOR_M,
+        driveable_pool: int = DRIVEABLE_POOL,
     ) -> None:
         if guesses not in ("one", "multi"):
             raise ValueError(f"guesses must be 'one' or 'multi', got {guesses!r}")
@@ -332,6 +341,10 @@ class MapPriorNearestNeighbourForecaster:
         self.guesses = guesses
         self.max_candidates = max_candidates
         self.offset_limit_m = offset_limit_m
+        self.in_driveable = (
+            _driveable(map_api) if hasattr(map_api, "get_raster_layer_points_boolean") else None
+        )
+        self.driveable_pool = max(int(driveable_pool), 1)
         self._last: tuple[tuple[str, bytes], list[CandidateFrame]] | None = None
         self.name = "nn_map_prior_1g" if guesses == "one" else "nn_map_prior_mg"
 
@@ -357,15 +370,27 @@ class MapPriorNearestNeighbourForecaster:
         m = math.ceil(k / len(frames))  # 1 for 1-G with enough candidates
         m = min(m, len(self.index))
         trajs, weights, slots = [], [], []
+        pool = self.driveable_pool if self.in_driveable is not None else 1
         for rank, (frame, a, o) in enumerate(frames):
-            dist, idx = self.index.tree.query(curvilinear_features(a, o), k=m)
+            n_query = min(m * pool, len(self.index))
+            dist, idx = self.index.tree.query(curvilinear_features(a, o), k=n_query)
             dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
-            fa = a[-1] + self.index.future_da[idx]  # (m, PRED_LEN)
+            fa = a[-1] + self.index.future_da[idx]  # (n_query, PRED_LEN)
             fo = o[-1] + self.index.future_do[idx]
             if self.offset_limit_m is not None:  # stay in the candidate's lane corridor
                 lim = max(self.offset_limit_m, abs(float(o[-1])))
                 fo = np.clip(fo, -lim, lim)
             xy = frame.from_curvilinear(fa.reshape(-1), fo.reshape(-1)).reshape(len(idx), PRED_LEN, 2)
+            if n_query > m and self.in_driveable is not None:
+                # the m nearest guesses that stay on the driveable area, nearest-first; the
+                # nearest non-compliant ones only when too few comply
+                ok = (
+                    self.in_driveable(xy.reshape(-1, 2), scene.city_name)
+                    .reshape(n_query, PRED_LEN)
+                    .all(axis=1)
+                )
+                pick = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[:m]
+                dist, idx, xy = dist[pick], idx[pick], xy[pick]
             for j in range(len(idx)):
                 trajs.append(xy[j])
                 weights.append(1.0 / (1.0 + rank) / (dist[j] + DIST_EPS_M))

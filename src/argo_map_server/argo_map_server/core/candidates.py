@@ -15,6 +15,7 @@ per start lane, so dense intersections cannot blow it up.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -54,6 +55,10 @@ class Candidate:
     alignment: float
 
 
+#: lane-graph expansions memoised per map (live queries repeat the same lanes every tick)
+EXPANSION_CACHE_SIZE = 20000
+
+
 def _expand(
     city_map: CityMap, start: int, threshold_m: float, max_paths: int, backward: bool
 ) -> list[list[int]]:
@@ -63,8 +68,14 @@ def _expand(
     ends when its length reaches the threshold, when there is nowhere to go, or on a cycle.
     While fewer than ``max_paths`` paths exist every branch is followed; beyond that budget each
     open path continues only along its straightest child, so the work is at most
-    ``max_paths × depth`` whatever the branching of the graph.
+    ``max_paths × depth`` whatever the branching of the graph. Results are memoised on the map
+    (a new list each call; the paths themselves must not be modified).
     """
+    key = (start, threshold_m, max_paths, backward)
+    memo = city_map._expansions
+    hit = memo.get(key)
+    if hit is not None:
+        return list(hit)
     lanes = city_map.lane_segments
     length_of = city_map._length_of
     done: list[list[int]] = []
@@ -87,41 +98,47 @@ def _expand(
             for c in children:
                 nxt.append(([*path, c], dist + length_of[c]))
         frontier = nxt
-    return done
+    if len(memo) >= EXPANSION_CACHE_SIZE:
+        memo.clear()
+    memo[key] = done
+    return list(done)
 
 
 def lane_sequence_centerline(city_map: CityMap, lane_ids: list[int]) -> NDArrayFloat:
     """Concatenated 2D centerline of a lane sequence, junction points not repeated."""
-    parts = []
-    prev_end: tuple[float, float] | None = None
-    for lid in lane_ids:
-        cl = city_map.lane_segments[lid].centerline
-        x0, y0 = float(cl[0, 0]), float(cl[0, 1])
-        if prev_end is not None and abs(x0 - prev_end[0]) < 1e-6 and abs(y0 - prev_end[1]) < 1e-6:
-            cl = cl[1:]
-        parts.append(cl[:, :2])
-        prev_end = (float(cl[-1, 0]), float(cl[-1, 1]))
-    return np.concatenate(parts, axis=0)
+    row_of = city_map._row_of
+    rows = np.array([row_of[lid] for lid in lane_ids], dtype=np.int64)
+    pts, off = city_map._cl_points, city_map._cl_offsets
+    first, end = off[rows], off[rows + 1]
+    if len(rows) > 1:
+        gap = np.abs(pts[first[1:]] - pts[end[:-1] - 1])
+        first[1:] += (gap < 1e-6).all(axis=1)
+    lens = end - first
+    # one gather: the vertex ranges [first, end) of every lane, back to back
+    idx = np.arange(int(lens.sum())) + np.repeat(first - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+    return pts[idx]
 
 
 def _remove_contained(seqs: list[list[int]]) -> list[list[int]]:
-    """Drop sequences whose lane set is a subset of another's (argoverse ``remove_overlapping_lane_seq``)."""
-    bit: dict[int, int] = {}
-    masks = []
-    for s in seqs:
-        m = 0
-        for lid in s:
-            m |= 1 << bit.setdefault(lid, len(bit))
-        masks.append(m)
+    """Drop sequences whose lane set is a subset of another's (argoverse ``remove_overlapping_lane_seq``).
+
+    Longest first, a sequence is dropped when a sequence before it contains it (containment is
+    transitive, so this is the same as testing only the kept ones); vectorised with one
+    membership matrix product.
+    """
+    if len(seqs) < 2:
+        return list(seqs)
+    rows = np.repeat(np.arange(len(seqs)), [len(sq) for sq in seqs])
+    uniq, cols = np.unique(np.fromiter(chain.from_iterable(seqs), dtype=np.int64), return_inverse=True)
+    member = np.zeros((len(seqs), len(uniq)), dtype=np.float32)
+    member[rows, cols] = 1.0
+    size = member.sum(axis=1)
+    inside = (member @ member.T) >= size[:, None] - 0.5  # inside[i, j]: set(i) is a subset of set(j)
     order = sorted(range(len(seqs)), key=lambda i: -len(seqs[i]))
-    kept: list[int] = []
-    for i in order:
-        mi = masks[i]
-        if any((mi & ~masks[j]) == 0 for j in kept):
-            continue
-        kept.append(i)
-    kept.sort()
-    return [seqs[i] for i in kept]
+    pos = np.empty(len(seqs), dtype=np.int64)
+    pos[order] = np.arange(len(seqs))
+    dropped = (inside & (pos[None, :] < pos[:, None])).any(axis=1)
+    return [sq for sq, d in zip(seqs, dropped.tolist(), strict=True) if not d]
 
 
 def candidate_centerlines(

@@ -66,6 +66,10 @@ class CityMap:
     pedestrian_crossings: list[NDArrayFloat] = field(default_factory=list)
     _roi: RasterLayer | None = field(default=None, init=False, repr=False)
     _driveable_factory: Callable[[], RasterLayer] | None = field(default=None, init=False, repr=False)
+    #: memo of lane-graph expansions (see ``candidates._expand``), bounded, cleared on re-index
+    _expansions: dict[tuple[int, float, int, bool], list[list[int]]] = field(
+        default_factory=dict, init=False, repr=False
+    )
     #: optional (centerline points, counts, polygon points, counts) already concatenated in lane order
     flat_geometry: InitVar[tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None] = None
 
@@ -79,6 +83,7 @@ class CityMap:
         self, flat_geometry: tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None = None
     ) -> None:
         lanes = list(self.lane_segments.values())
+        self._expansions.clear()
         self.lane_ids: NDArrayInt = np.array([ls.id for ls in lanes], dtype=np.int64)
         self._row_of = {int(i): r for r, i in enumerate(self.lane_ids)}
         if not lanes:

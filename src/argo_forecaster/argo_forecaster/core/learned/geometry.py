@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from argo_common.core.typing import NDArrayFloat
+from argo_common.core.typing import NDArrayFloat, NDArrayInt
 
 
 def rotation_matrices(angle_rad: NDArrayFloat) -> NDArrayFloat:
@@ -55,18 +55,22 @@ def heading_from_history(obs_xy: NDArrayFloat, min_disp_m: float = 0.5) -> NDArr
 
 def to_frame(xy: NDArrayFloat, origin: NDArrayFloat, angle: NDArrayFloat) -> NDArrayFloat:
     """Points (N, ..., 2) into the frames (origin (N, 2), angle (N,)): R(-angle)(xy - origin)."""
-    r = rotation_matrices(-angle)  # (N, 2, 2)
     shape = xy.shape
-    flat = xy.reshape(shape[0], -1, 2) - origin[:, None, :]
-    return np.einsum("nij,nkj->nki", r, flat).reshape(shape)
+    flat = xy.reshape(shape[0], -1, 2)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    dx, dy = flat[..., 0] - origin[:, None, 0], flat[..., 1] - origin[:, None, 1]
+    return np.stack([c * dx + s * dy, c * dy - s * dx], axis=-1).reshape(shape)
 
 
 def from_frame(xy: NDArrayFloat, origin: NDArrayFloat, angle: NDArrayFloat) -> NDArrayFloat:
     """Inverse of :func:`to_frame`."""
-    r = rotation_matrices(angle)
     shape = xy.shape
     flat = xy.reshape(shape[0], -1, 2)
-    return (np.einsum("nij,nkj->nki", r, flat) + origin[:, None, :]).reshape(shape)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    x, y = flat[..., 0], flat[..., 1]
+    return np.stack([c * x - s * y + origin[:, None, 0], s * x + c * y + origin[:, None, 1]], -1).reshape(
+        shape
+    )
 
 
 def dedup_polyline(pts: NDArrayFloat, eps_m: float = 1e-3) -> NDArrayFloat:
@@ -160,6 +164,21 @@ class PolylineBatch:
         for i, ln in enumerate(lines):
             pts[i, : ln.shape[0]] = ln[:, :2]
             pts[i, ln.shape[0] :] = ln[-1, :2]
+        self._setup(pts, n_pts)
+
+    @classmethod
+    def from_padded(cls, pts: NDArrayFloat, n_pts: NDArrayInt) -> PolylineBatch:
+        """From polylines already padded to (L, M, 2) by repeating their last vertex; ``n_pts``
+        (L,) real vertices of each (>= 2)."""
+        n_pts = np.asarray(n_pts, dtype=np.int64)
+        if pts.ndim != 3 or pts.shape[0] == 0 or (n_pts < 2).any():
+            raise ValueError("PolylineBatch.from_padded needs (L >= 1, M, 2) and >= 2 vertices per line")
+        obj = cls.__new__(cls)
+        obj._setup(np.asarray(pts, dtype=np.float64), n_pts)
+        return obj
+
+    def _setup(self, pts: NDArrayFloat, n_pts: NDArrayInt) -> None:
+        n_lines, m = pts.shape[0], pts.shape[1]
         self.pts = pts
         self.n_seg = n_pts - 1  # (L,)
         seg = np.diff(pts, axis=1)  # (L, S, 2)
@@ -168,17 +187,19 @@ class PolylineBatch:
         self.real = s_idx < self.n_seg[:, None]  # (L, S)
         self.seg_len = np.where(seg_len > 0, seg_len, 1e-9)
         self.u = seg / self.seg_len[..., None]
-        self.cum = np.concatenate([np.zeros((len(lines), 1)), np.cumsum(seg_len, axis=1)], axis=1)  # (L, M)
+        self.cum = np.concatenate([np.zeros((n_lines, 1)), np.cumsum(seg_len, axis=1)], axis=1)  # (L, M)
         lo = np.zeros_like(self.seg_len)
         hi = self.seg_len.copy()
         lo[:, 0] = -np.inf
-        hi[np.arange(len(lines)), self.n_seg - 1] = np.inf
+        hi[np.arange(n_lines), self.n_seg - 1] = np.inf
         self.lo, self.hi = lo, hi
 
     def to_frenet(self, xy: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-        """(a (L, N), o (L, N)) of points (N, 2) along every polyline."""
+        """(a (L, N), o (L, N)) of points along every polyline: ``xy`` (N, 2) queried against
+        all of them, or (L, N, 2), one set of points per polyline."""
         p0 = self.pts[:, :-1]  # (L, S, 2)
-        rel = xy[None, :, None, :] - p0[:, None, :, :]  # (L, N, S, 2)
+        per_line = xy.ndim == 3
+        rel = (xy[:, :, None, :] if per_line else xy[None, :, None, :]) - p0[:, None, :, :]  # (L, N, S, 2)
         t = np.einsum("lnsk,lsk->lns", rel, self.u)
         tc = np.clip(t, self.lo[:, None, :], self.hi[:, None, :])
         foot_rel = rel - tc[..., None] * self.u[:, None, :, :]
@@ -186,18 +207,77 @@ class PolylineBatch:
         d2 = np.where(self.real[:, None, :], d2, np.inf)
         j = np.argmin(d2, axis=2)  # (L, N)
         li = np.arange(self.pts.shape[0])[:, None]
-        ni = np.arange(xy.shape[0])[None, :]
+        ni = np.arange(xy.shape[-2])[None, :]
         a = self.cum[li, j] + tc[li, ni, j]
         r = rel[li, ni, j]  # (L, N, 2)
         uj = self.u[li, j]
         cross = uj[..., 0] * r[..., 1] - uj[..., 1] * r[..., 0]
         return a, np.sign(cross) * np.sqrt(d2[li, ni, j])
 
+    def to_frenet_near(
+        self, xy: NDArrayFloat, a_ref: NDArrayFloat, back_m: NDArrayFloat, ahead_m: float
+    ) -> tuple[NDArrayFloat, NDArrayFloat]:
+        """Like :meth:`to_frenet` for per-line points (L, N, 2), searching only the segments of
+        each line that overlap the arc-length window [a_ref - back_m, a_ref + ahead_m] ((L,)
+        each; ``back_m`` per line or scalar). The ends of the line keep their extension to
+        infinity; a point outside the window is measured against it (its nearest point on the
+        window), so the window must cover where the points can project (the caller's bound)."""
+        n_lines = self.pts.shape[0]
+        a_ref = np.asarray(a_ref, dtype=np.float64).reshape(n_lines)
+        back = np.broadcast_to(np.asarray(back_m, dtype=np.float64), (n_lines,))
+        last = self.n_seg - 1
+        # first segment ending at or after the window start, last one starting at or before its end
+        j_lo = _rowwise_count(self.cum[:, 1:], a_ref - back, strict=True)
+        j_hi = _rowwise_count(self.cum[:, :-1], a_ref + ahead_m, strict=False) - 1
+        j_lo = np.clip(j_lo, 0, last)
+        j_hi = np.clip(j_hi, j_lo, last)
+        width = int((j_hi - j_lo).max()) + 1
+        idx = np.minimum(j_lo[:, None] + np.arange(width)[None, :], j_hi[:, None])  # (L, W), repeats masked
+        use = (j_lo[:, None] + np.arange(width)[None, :]) <= j_hi[:, None]
+        li = np.arange(n_lines)[:, None]
+        p0, u, seg_len = self.pts[li, idx], self.u[li, idx], self.seg_len[li, idx]
+        lo = np.where(idx == 0, -np.inf, 0.0)
+        hi = np.where(idx == last[:, None], np.inf, seg_len)
+        # component-wise (faster than einsum over a trailing axis of 2)
+        rx = xy[:, :, None, 0] - p0[:, None, :, 0]  # (L, N, W)
+        ry = xy[:, :, None, 1] - p0[:, None, :, 1]
+        ux, uy = u[:, None, :, 0], u[:, None, :, 1]
+        tc = np.clip(rx * ux + ry * uy, lo[:, None, :], hi[:, None, :])
+        fx, fy = rx - tc * ux, ry - tc * uy
+        d2 = fx * fx + fy * fy
+        d2 = np.where(use[:, None, :], d2, np.inf)
+        w = np.argmin(d2, axis=2)  # (L, N) window position
+        ni = np.arange(xy.shape[1])[None, :]
+        j = idx[li, w]
+        a = self.cum[li, j] + tc[li, ni, w]
+        uj = u[li, w]
+        cross = uj[..., 0] * ry[li, ni, w] - uj[..., 1] * rx[li, ni, w]
+        return a, np.sign(cross) * np.sqrt(d2[li, ni, w])
+
     def point_and_tangent_at(self, a: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
         """Positions and unit tangents (L, Q, 2) at arc lengths ``a`` (L, Q) of each polyline."""
-        j = (self.cum[:, None, 1:-1] <= a[:, :, None]).sum(axis=2)  # segment index (L, Q)
+        n_lines = self.pts.shape[0]
+        j = _rowwise_count(self.cum[:, 1:-1], a, strict=False)  # interior vertices <= a
         j = np.minimum(j, (self.n_seg - 1)[:, None])
-        li = np.arange(self.pts.shape[0])[:, None]
+        li = np.arange(n_lines)[:, None]
         u = self.u[li, j]
         pos = self.pts[li, j] + (a - self.cum[li, j])[..., None] * u
         return pos, u
+
+
+def _rowwise_count(rows: NDArrayFloat, values: NDArrayFloat, strict: bool) -> NDArrayFloat:
+    """How many entries of each non-decreasing row of ``rows`` (L, S) are < (``strict``) or <=
+    the row's values ((L,) or (L, Q); same shape out): one sorted search over all rows, row l
+    shifted by l * span (values clipped to just outside the row's range: same counts)."""
+    n_rows, width = rows.shape
+    vals = np.asarray(values, dtype=np.float64)
+    if width == 0:
+        return np.zeros(vals.shape, dtype=np.int64)
+    v2 = vals.reshape(n_rows, -1)
+    lo, top = rows[:, :1], rows[:, -1:]
+    span = float((top - lo).max()) + 4.0
+    shift = span * np.arange(n_rows)[:, None]
+    keys = (rows - lo + shift).ravel()
+    q = np.clip(v2 - lo, -1.0, top - lo + 1.0) + shift
+    out = np.searchsorted(keys, q.ravel(), side="left" if strict else "right").reshape(v2.shape)
+    return (out - width * np.arange(n_rows)[:, None]).reshape(vals.shape)

@@ -24,7 +24,7 @@ on the other fully observed moving tracks of the same CSVs (:mod:`.augment`).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -32,222 +32,22 @@ import torch
 from torch import nn
 
 from argo_common.core.typing import NDArrayFloat
-from argo_forecaster.core.features import future_times_s
+from argo_forecaster.core.learned.anchor_features import (
+    ANCHOR_DIM,
+    HIST_DIM,
+    LANE_DIM,
+    NBR_DIM,
+    LaneAnchorHParams,
+    batch_features,
+    network_inputs,
+)
 from argo_forecaster.core.learned.errors import MapRequiredError
-from argo_forecaster.core.learned.geometry import PolylineBatch, from_frame, heading_from_history, to_frame
+from argo_forecaster.core.learned.geometry import from_frame, to_frame
 from argo_forecaster.core.learned.mapctx import CandidateCenterlineMap, candidate_centerlines
-from argo_forecaster.core.learned.scene import fixed_length_scene
-from argo_forecaster.core.learned.social import align_others
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
 
-#: arc lengths (m, relative to the agent's projection) at which a lane's shape is sampled
-LANE_SAMPLES_M = np.array([-20.0, -10.0, 0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 65.0, 80.0])
-POS_SCALE_M = 20.0
-SPEED_SCALE_MPS = 10.0
-
-
-@dataclass
-class LaneAnchorHParams:
-    n_candidates: int = 6
-    accelerations_mps2: tuple[float, ...] = (-4.0, -2.5, -1.2, -0.4, 0.3, 1.0, 2.0)
-    lateral_decay_s: float = 2.0
-    n_neighbours: int = 8
-    hidden: int = 128
-    dropout: float = 0.0
-    epochs: int = 25
-    batch_size: int = 128
-    lr: float = 3e-3
-    weight_decay: float = 1e-4
-    reg_weight: float = 1.0
-    nms_distance_m: float = 1.5
-    #: training target: the proposal whose refined trajectory ("prediction", winner-takes-all)
-    #: or whose anchor ("anchor", MultiPath) is closest to the ground truth
-    assign: str = "prediction"
-    #: > 0: the score is trained towards softmax(-endpoint error / soft_target_m) over the
-    #: proposals instead of the single winner
-    soft_target_m: float = 0.0
-    #: how K modes are picked from the scored proposals (see :func:`select_modes`)
-    selection: str = "expected_fde"
-    augment_mirror: bool = False
-
-    def __post_init__(self) -> None:
-        self.accelerations_mps2 = tuple(float(a) for a in self.accelerations_mps2)
-
-    @property
-    def n_lanes(self) -> int:
-        return self.n_candidates + 2
-
-    @property
-    def n_profiles(self) -> int:
-        return len(self.accelerations_mps2)
-
-
-HIST_DIM = 5  # x, y, vx, vy, t (agent frame, scaled)
-NBR_DIM = 7  # pos now, vel now, pos 1 s ago, present 1 s ago
-LANE_DIM = 2 * OBS_LEN + 2 * LANE_SAMPLES_M.shape[0] + 2  # history (a, o), shape ahead, kinematic flag, rank
-ANCHOR_DIM = 5  # acceleration, v0, end point (x, y), stop flag
-
-
-# --- features (numpy, per scene; every array in the agent frame) ------------------------------
-def _kinematic_lanes(obs_local: NDArrayFloat, t: NDArrayFloat) -> list[NDArrayFloat]:
-    """Straight line along +x and the constant-turn-rate arc of the last second (agent frame)."""
-    s = np.linspace(-60.0, 120.0, 91)
-    straight = np.stack([s, np.zeros_like(s)], axis=1)
-    k = max(OBS_LEN - 11, 0)
-    d_old = obs_local[k + 1] - obs_local[k]
-    dist = float(np.linalg.norm(obs_local[-1] - obs_local[k]))
-    if dist < 2.0 or np.linalg.norm(d_old) < 1e-3:
-        return [straight, straight.copy()]
-    yaw_old = np.arctan2(d_old[1], d_old[0])
-    curvature = np.clip(-yaw_old / max(dist, 1e-3), -0.1, 0.1)  # heading change per metre
-    sp = np.linspace(0.0, 120.0, 61)
-    yaw = curvature * sp
-    # integrate the arc (midpoint rule) forward; straight behind the agent
-    step = np.diff(sp)
-    mid = 0.5 * (yaw[1:] + yaw[:-1])
-    fwd = np.concatenate(
-        [[[0.0, 0.0]], np.cumsum(np.stack([np.cos(mid), np.sin(mid)], 1) * step[:, None], 0)]
-    )
-    back = np.stack([np.linspace(-60.0, -2.0, 30), np.zeros(30)], axis=1)
-    return [straight, np.concatenate([back, fwd], axis=0)]
-
-
-def _along_speed(a: NDArrayFloat, t: NDArrayFloat) -> NDArrayFloat:
-    """(L,) least-squares slopes (>= 0) of a(t) (L, T) over the last second."""
-    sel = t >= t[-1] - 1.0 - 1e-6
-    if sel.sum() < 2:
-        sel = np.ones_like(t, dtype=bool)
-    tt = t[sel] - t[sel].mean()
-    den = float(np.sum(tt * tt))
-    if den <= 1e-9:
-        return np.zeros(a.shape[0])
-    aa = a[:, sel] - a[:, sel].mean(axis=1, keepdims=True)
-    return np.maximum(aa @ tt / den, 0.0)
-
-
-def scene_features(
-    scene: ObservedScene, lines_city: list[NDArrayFloat], hp: LaneAnchorHParams, mirror: bool = False
-) -> dict[str, Any]:
-    """The model inputs of one scene (see the module docstring); ``mirror`` flips y (augmentation)."""
-    scene = fixed_length_scene(scene)
-    ts, obs = scene.agent.timestamps_s, scene.agent.xy
-    origin = obs[-1].copy()
-    angle = float(heading_from_history(obs[None])[0])
-    o_, a_ = origin[None], np.array([angle])
-    obs_l = to_frame(obs[None], o_, a_)[0]
-    if lines_city:  # one transform for all lines
-        cat = to_frame(np.concatenate(lines_city)[None], o_, a_)[0]
-        lines = np.split(cat, np.cumsum([len(cl) for cl in lines_city])[:-1])
-    else:
-        lines = []
-    others = align_others(scene)  # (N_o, T, 2), NaN when absent
-    if others.shape[1] != obs.shape[0]:
-        others = np.full((0, OBS_LEN, 2), np.nan)
-    others_l = (
-        to_frame(others, np.repeat(o_, others.shape[0], 0), np.repeat(a_, others.shape[0]))
-        if others.shape[0]
-        else others
-    )
-    if mirror:
-        flip = np.array([1.0, -1.0])
-        obs_l = obs_l * flip
-        lines = [cl * flip for cl in lines]
-        others_l = others_l * flip
-    t_rel = ts - ts[-1]
-    tau = future_times_s(scene)
-
-    # agent history
-    dt = np.maximum(np.diff(ts), 1e-3)
-    vel = np.diff(obs_l, axis=0) / dt[:, None]
-    vel = np.concatenate([vel[:1], vel], axis=0)
-    hist = np.concatenate([obs_l / POS_SCALE_M, vel / SPEED_SCALE_MPS, t_rel[:, None] / 2.0], axis=1)
-
-    # neighbours: present at the last step, nearest first
-    nbr = np.zeros((hp.n_neighbours, NBR_DIM))
-    nbr_mask = np.zeros(hp.n_neighbours, dtype=bool)
-    if others_l.shape[0]:
-        now = others_l[:, -1]
-        ok = np.isfinite(now[:, 0])
-        idx = np.flatnonzero(ok)
-        if idx.size:
-            d = np.linalg.norm(now[idx], axis=1)
-            idx = idx[np.argsort(d, kind="stable")][: hp.n_neighbours]
-            prev = others_l[idx, -2]
-            v = np.where(np.isfinite(prev), (now[idx] - prev) / dt[-1], 0.0)
-            back_i = max(OBS_LEN - 11, 0)
-            past = others_l[idx, back_i]
-            has_past = np.isfinite(past[:, 0])
-            past = np.where(np.isfinite(past), past, now[idx])
-            n = idx.size
-            nbr[:n, 0:2] = now[idx] / POS_SCALE_M
-            nbr[:n, 2:4] = v / SPEED_SCALE_MPS
-            nbr[:n, 4:6] = past / POS_SCALE_M
-            nbr[:n, 6] = has_past
-            nbr_mask[:n] = True
-
-    # lanes: candidates (map order) then the two kinematic lanes
-    all_lines = lines[: hp.n_candidates]
-    n_map = len(all_lines)
-    kin = _kinematic_lanes(obs_l, ts)
-    slots = [*range(n_map), hp.n_candidates, hp.n_candidates + 1]
-    all_lines = [*all_lines, *kin]
-    L, M = hp.n_lanes, hp.n_profiles
-    lane_feat = np.zeros((L, LANE_DIM))
-    lane_mask = np.zeros(L, dtype=bool)
-    anchors = np.zeros((L, M, PRED_LEN, 2))
-    tangents = np.zeros((L, M, PRED_LEN, 2))
-    tangents[..., 0] = 1.0
-    anchor_feat = np.zeros((L, M, ANCHOR_DIM))
-    acc = np.asarray(hp.accelerations_mps2)
-    n_s = LANE_SAMPLES_M.shape[0]
-    batch = PolylineBatch(all_lines)
-    slots_a = np.asarray(slots)
-    a_all, o_all = batch.to_frenet(obs_l)  # (n, T_obs)
-    a_last, o_last = a_all[:, -1], o_all[:, -1]
-    v0 = _along_speed(a_all, t_rel)  # (n,)
-    # speed profiles: constant acceleration, speed floored at 0
-    with np.errstate(divide="ignore"):
-        t_stop = np.where(acc[None, :] < 0, v0[:, None] / np.maximum(-acc[None, :], 1e-6), np.inf)  # (n, M)
-    te = np.minimum(tau[None, None, :], t_stop[..., None])  # (n, M, T)
-    s = v0[:, None, None] * te + 0.5 * acc[None, :, None] * te**2
-    query = np.concatenate(
-        [a_last[:, None] + LANE_SAMPLES_M[None, :], a_last[:, None] + s.reshape(len(slots), -1)], 1
-    )
-    pos, tan = batch.point_and_tangent_at(query)
-    shape_xy, pos, tan = pos[:, :n_s], pos[:, n_s:], tan[:, n_s:]
-    off = np.tile(o_last[:, None] * np.exp(-tau / hp.lateral_decay_s)[None, :], (1, M))  # (n, M*T)
-    pos = pos + off[..., None] * np.stack([-tan[..., 1], tan[..., 0]], axis=-1)
-    lane_feat[slots_a, : 2 * OBS_LEN] = np.concatenate(
-        [(a_all - a_last[:, None]) / POS_SCALE_M, o_all / 2.0], 1
-    )
-    lane_feat[slots_a, 2 * OBS_LEN : -2] = (shape_xy / POS_SCALE_M).reshape(len(slots), -1)
-    lane_feat[slots_a, -2] = (slots_a >= hp.n_candidates).astype(float)
-    lane_feat[slots_a, -1] = np.where(slots_a < hp.n_candidates, slots_a, 0) / max(hp.n_candidates, 1)
-    lane_mask[slots_a] = True
-    anchors[slots_a] = pos.reshape(len(slots), M, PRED_LEN, 2)
-    tangents[slots_a] = tan.reshape(len(slots), M, PRED_LEN, 2)
-    anchor_feat[slots_a, :, 0] = acc[None, :] / 3.0
-    anchor_feat[slots_a, :, 1] = v0[:, None] / SPEED_SCALE_MPS
-    anchor_feat[slots_a, :, 2:4] = anchors[slots_a, :, -1] / (2 * POS_SCALE_M)
-    anchor_feat[slots_a, :, 4] = np.isfinite(t_stop) & (t_stop < tau[-1])
-    return {
-        "hist": hist,
-        "nbr": nbr,
-        "nbr_mask": nbr_mask,
-        "lane_feat": lane_feat,
-        "lane_mask": lane_mask,
-        "anchors": anchors,
-        "tangents": tangents,
-        "anchor_feat": anchor_feat,
-        "origin": origin,
-        "angle": angle,
-        "mirror": mirror,
-    }
-
-
-def stack_features(items: list[dict[str, Any]]) -> dict[str, NDArrayFloat]:
-    return {k: np.stack([np.asarray(it[k]) for it in items]) for k in items[0]}
+__all__ = ["LaneAnchorEnsemble", "LaneAnchorForecaster", "LaneAnchorHParams", "LaneAnchorNet", "select_modes"]
 
 
 # --- the network ------------------------------------------------------------------------------
@@ -319,6 +119,29 @@ def _target_index(traj: torch.Tensor, valid: torch.Tensor, gt: torch.Tensor) -> 
     return cost.argmin(dim=1)
 
 
+class LaneAnchorEnsemble(nn.Module):
+    """``n_models`` independently trained :class:`LaneAnchorNet` over the same proposals: the
+    proposal probabilities and the refined trajectories are averaged over the members."""
+
+    def __init__(self, hp: LaneAnchorHParams):
+        super().__init__()
+        self.members = nn.ModuleList([LaneAnchorNet(hp) for _ in range(hp.n_models)])
+
+    def forward(self, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log of the mean probabilities (B, P), mean refined trajectories (B, P, T, 2))."""
+        probs, trajs = [], []
+        for net in self.members:
+            logits, traj = net(b)
+            probs.append(torch.softmax(logits, dim=1))
+            trajs.append(traj)
+        prob = torch.stack(probs).mean(dim=0)
+        return torch.log(prob.clamp_min(1e-30)), torch.stack(trajs).mean(dim=0)
+
+
+def _new_net(hp: LaneAnchorHParams) -> nn.Module:
+    return LaneAnchorNet(hp) if hp.n_models == 1 else LaneAnchorEnsemble(hp)
+
+
 class LaneAnchorForecaster:
     """``best`` (see the module docstring)."""
 
@@ -328,8 +151,10 @@ class LaneAnchorForecaster:
         self, hparams: LaneAnchorHParams | None = None, map_api: CandidateCenterlineMap | None = None
     ):
         self.hparams = hparams or LaneAnchorHParams()
+        if self.hparams.n_models < 1:
+            raise ValueError("n_models must be >= 1")
         self.map_api = map_api
-        self.net = LaneAnchorNet(self.hparams)
+        self.net = _new_net(self.hparams)
         self.net.eval()
 
     def config(self) -> dict[str, Any]:
@@ -349,35 +174,28 @@ class LaneAnchorForecaster:
         return candidate_centerlines(self.map_api, scene, self.hparams.n_candidates)
 
     def features(self, scenes: list[ObservedScene], mirror: bool = False) -> dict[str, NDArrayFloat]:
-        return stack_features([scene_features(s, self._lines(s), self.hparams, mirror) for s in scenes])
+        """The network inputs of ``scenes`` (map candidates queried per scene, the rest batched)."""
+        return batch_features(scenes, [self._lines(s) for s in scenes], self.hparams, mirror)
 
     # training ---------------------------------------------------------------------------------
     def training_tensors(self, seqs: list[Sequence], progress: bool = False) -> dict[str, torch.Tensor]:
-        items, gts = [], []
         it: Any = seqs
         if progress:
             from tqdm import tqdm
 
-            it = tqdm(seqs, desc="best: features", unit="seq")
-        for s in it:
-            lines = self._lines(s.scene)
-            mirrors = (False, True) if self.hparams.augment_mirror else (False,)
-            for mirror in mirrors:
-                f = scene_features(s.scene, lines, self.hparams, mirror)
-                g = to_frame(s.gt_future_xy[None], f["origin"][None], np.array([f["angle"]]))[0]
-                if mirror:
-                    g = g * np.array([1.0, -1.0])
-                items.append(f)
-                gts.append(g)
-        feats = stack_features(items)
-        tensors = {
-            k: torch.as_tensor(v, dtype=torch.float32)
-            for k, v in feats.items()
-            if k not in ("origin", "angle", "mirror")
-        }
-        for k in ("nbr_mask", "lane_mask"):
-            tensors[k] = torch.as_tensor(feats[k], dtype=torch.bool)
-        tensors["gt"] = torch.as_tensor(np.stack(gts), dtype=torch.float32)
+            it = tqdm(seqs, desc="best: candidates", unit="seq")
+        lines = [self._lines(s.scene) for s in it]
+        scenes = [s.scene for s in seqs]
+        gt_city = np.stack([s.gt_future_xy for s in seqs])
+        parts, gts = [], []
+        for mirror in (False, True) if self.hparams.augment_mirror else (False,):
+            f = batch_features(scenes, lines, self.hparams, mirror)
+            g = to_frame(gt_city, f["origin"], f["angle"])
+            parts.append(f)
+            gts.append(g * np.array([1.0, -1.0]) if mirror else g)
+        feats = {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}
+        tensors = network_inputs(feats)
+        tensors["gt"] = torch.as_tensor(np.concatenate(gts, axis=0), dtype=torch.float32)
         return tensors
 
     def fit(
@@ -389,8 +207,34 @@ class LaneAnchorForecaster:
     def fit_tensors(
         self, tensors: dict[str, torch.Tensor], seed: int = 0, progress: bool = False, num_threads: int = 2
     ) -> FitResult:
-        torch.manual_seed(seed)
-        self.net = LaneAnchorNet(self.hparams)
+        """Train every member (member i with seed ``seed + i``); the losses are the members' mean."""
+        hp = self.hparams
+        nets, results = [], []
+        for i in range(hp.n_models):
+            torch.manual_seed(seed + i)
+            net = LaneAnchorNet(hp)
+            desc = "best" if hp.n_models == 1 else f"best {i + 1}/{hp.n_models}"
+            results.append(self._fit_one(net, tensors, seed + i, progress, num_threads, desc))
+            nets.append(net)
+        if hp.n_models == 1:
+            self.net = nets[0]
+        else:
+            ens = LaneAnchorEnsemble(hp)
+            ens.members = nn.ModuleList(nets)
+            self.net = ens
+        self.net.eval()
+        losses = np.mean([r.epoch_losses for r in results], axis=0)
+        return FitResult([float(x) for x in losses])
+
+    def _fit_one(
+        self,
+        net: LaneAnchorNet,
+        tensors: dict[str, torch.Tensor],
+        seed: int,
+        progress: bool,
+        num_threads: int,
+        desc: str,
+    ) -> FitResult:
         hp = self.hparams
         L, M = hp.n_lanes, hp.n_profiles
 
@@ -415,19 +259,13 @@ class LaneAnchorForecaster:
         cfg = FitConfig(
             hp.epochs, hp.batch_size, hp.lr, weight_decay=hp.weight_decay, seed=seed, num_threads=num_threads
         )
-        return fit(self.net, loss_fn, tensors, cfg, progress=progress, desc="best")
+        return fit(net, loss_fn, tensors, cfg, progress=progress, desc=desc)
 
     # inference --------------------------------------------------------------------------------
     def _decode(self, feats: dict[str, NDArrayFloat]) -> tuple[NDArrayFloat, NDArrayFloat]:
-        b = {
-            k: torch.as_tensor(v, dtype=torch.float32)
-            for k, v in feats.items()
-            if k not in ("origin", "angle", "mirror")
-        }
-        for k in ("nbr_mask", "lane_mask"):
-            b[k] = torch.as_tensor(feats[k], dtype=torch.bool)
+        """(proposal probabilities (B, P), refined trajectories (B, P, T, 2) in the agent frames)."""
         with torch.no_grad():
-            logits, traj = self.net(b)
+            logits, traj = self.net(network_inputs(feats))
             prob = torch.softmax(logits, dim=1)
         return prob.numpy().astype(np.float64), traj.numpy().astype(np.float64)
 
@@ -440,9 +278,7 @@ class LaneAnchorForecaster:
             traj.shape
         )
         hp = self.hparams
-        return [
-            select_modes(city[i], prob[i], k, hp.nms_distance_m, hp.selection) for i in range(len(scenes))
-        ]
+        return select_modes_batch(city, prob, k, hp.nms_distance_m, hp.selection)
 
     def predict(self, scene: ObservedScene, k: int) -> Forecast:
         return self.predict_batch([scene], k)[0]
@@ -498,3 +334,42 @@ def select_modes(
     order = np.argsort(-probs, kind="stable")
     idx = valid[np.asarray(kept)[order]]
     return Forecast(traj[idx], probs[order])
+
+
+def select_modes_batch(
+    traj: NDArrayFloat, prob: NDArrayFloat, k: int, nms_distance_m: float, method: str = "expected_fde"
+) -> list[Forecast]:
+    """:func:`select_modes` of every scene of a batch (traj (B, P, T, 2), prob (B, P)); the
+    ``expected_fde`` greedy search runs vectorised over the batch."""
+    if method != "expected_fde":
+        return [select_modes(traj[i], prob[i], k, nms_distance_m, method) for i in range(traj.shape[0])]
+    bsz, n_prop = prob.shape
+    valid = prob > 0
+    n_valid = valid.sum(axis=1)
+    p = np.where(valid, prob, 0.0)
+    p = p / np.maximum(p.sum(axis=1, keepdims=True), 1e-300)
+    ends = traj[:, :, -1]
+    d = np.linalg.norm(ends[:, :, None, :] - ends[:, None, :, :], axis=-1)  # (B, P, P)
+    rows = np.arange(bsz)
+    current = np.full((bsz, n_prop), np.inf)
+    blocked = ~valid
+    k_max = int(min(k, n_valid.max(initial=0)))
+    kept = np.zeros((bsz, k_max), dtype=np.int64)
+    for step in range(k_max):
+        cost = (np.minimum(current[:, :, None], d) * p[:, :, None]).sum(axis=1)  # per candidate j
+        cost[blocked] = np.inf
+        j = np.argmin(cost, axis=1)
+        kept[:, step] = j
+        blocked[rows, j] = True
+        current = np.minimum(current, d[rows, :, j])
+    out = []
+    for i in range(bsz):
+        ki = int(min(k, n_valid[i]))
+        pick = kept[i, :ki]
+        vi = np.flatnonzero(valid[i])
+        owner = np.argmin(d[i][np.ix_(vi, pick)], axis=1)
+        mass = np.bincount(owner, weights=p[i, vi], minlength=ki)
+        probs = mass / mass.sum() if mass.sum() > 0 else np.full(ki, 1.0 / ki)
+        order = np.argsort(-probs, kind="stable")
+        out.append(Forecast(traj[i, pick[order]], probs[order]))
+    return out

@@ -13,9 +13,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from argo_common.core.typing import NDArrayFloat
-from argo_forecaster.core.learned.geometry import arc_lengths, dedup_polyline, to_frenet
+from argo_forecaster.core.learned.geometry import to_frenet
 from argo_forecaster.core.types import ObservedScene
 from argo_map_server.core.errors import MapError
+
+#: consecutive vertices closer than this are one (as ``geometry.dedup_polyline``)
+DEDUP_EPS_M = 1e-3
 
 
 class CandidateCenterlineMap(Protocol):
@@ -39,11 +42,27 @@ def candidate_centerlines(
         )
     except (MapError, LookupError, ValueError):
         return []
+    if not lines:
+        return []
+    # dedup + length check of all lines at once
+    arrays = [np.asarray(cl, dtype=np.float64)[:, :2] for cl in lines]
+    counts = np.array([a.shape[0] for a in arrays])
+    cat = np.concatenate(arrays, axis=0)
+    step = np.linalg.norm(np.diff(cat, axis=0), axis=1)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    keep = np.ones(cat.shape[0], dtype=bool)
+    keep[1:] = step > DEDUP_EPS_M
+    keep[starts] = True  # a line's first vertex is never a duplicate of the previous line's last
+    kept_step = np.where(keep[1:], step, 0.0)
+    kept_step[starts[1:] - 1] = 0.0  # no step across two lines
+    length = np.add.reduceat(np.concatenate([[0.0], kept_step]), starts) if cat.shape[0] else counts * 0.0
+    n_kept = np.add.reduceat(keep.astype(np.int64), starts)
     out = []
-    for cl in lines:
-        pts = dedup_polyline(np.asarray(cl, dtype=np.float64))
-        if pts.shape[0] >= 2 and arc_lengths(pts)[-1] >= min_length_m:
-            out.append(pts)
+    for a, s0, n, ln, k in zip(
+        arrays, starts.tolist(), counts.tolist(), length.tolist(), n_kept.tolist(), strict=True
+    ):
+        if k >= 2 and ln >= min_length_m:
+            out.append(a[keep[s0 : s0 + n]] if k < n else a)
     return out[:max_candidates]
 
 

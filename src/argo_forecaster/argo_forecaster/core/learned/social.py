@@ -113,3 +113,40 @@ def scene_social_features(scene: ObservedScene) -> NDArrayFloat:
     """The paper's (T_obs, 3) social features of ``scene.agent``."""
     nb = relevant_neighbours(align_others(scene), scene.agent.timestamps_s)
     return paper_social_features(scene.agent.xy, nb)
+
+
+def align_others_batch(
+    scenes: list[ObservedScene], tolerance_s: float = TIME_MATCH_TOLERANCE_S
+) -> NDArrayFloat:
+    """(B, N_max, T_obs, 2): :func:`align_others` of each scene, padded with NaN tracks.
+
+    All scenes share one sorted search: each scene's timestamps (relative to its first one)
+    are shifted by ``scene index × span``, so a row can only land in its own scene's block.
+    Every scene's agent must have the same number of observed points.
+    """
+    n_t = scenes[0].agent.timestamps_s.shape[0] if scenes else 0
+    n_max = max((len(s.others) for s in scenes), default=0)
+    out = np.full((len(scenes), n_max, n_t, 2), np.nan)
+    if n_max == 0 or n_t == 0:
+        return out
+    t_agent = np.stack([s.agent.timestamps_s for s in scenes])  # (B, T)
+    tracks = [(b, i, tr) for b, s in enumerate(scenes) for i, tr in enumerate(s.others)]
+    lengths = np.array([tr.timestamps_s.shape[0] for _, _, tr in tracks])
+    ts = np.concatenate([tr.timestamps_s for _, _, tr in tracks])
+    xy = np.concatenate([tr.xy for _, _, tr in tracks])
+    scene_of = np.repeat(np.array([b for b, _, _ in tracks]), lengths)
+    slot_of = np.repeat(np.array([i for _, i, _ in tracks]), lengths)
+    t0 = t_agent[:, :1]
+    rel_agent = t_agent - t0
+    span = float(rel_agent[:, -1].max()) + 4.0 * tolerance_s + 2.0
+    keys = (rel_agent + span * np.arange(len(scenes))[:, None]).ravel()
+    rel = np.clip(ts - t0[scene_of, 0], -1.0, span - 1.0)  # rows far outside cannot match anyway
+    j = np.searchsorted(keys, rel + span * scene_of) - scene_of * n_t  # index within the scene
+    j = np.clip(j, 1, max(n_t - 1, 1))
+    j0 = np.clip(j - 1, 0, n_t - 1)
+    j1 = np.clip(j, 0, n_t - 1)
+    ta0, ta1 = t_agent[scene_of, j0], t_agent[scene_of, j1]
+    pick = np.where(np.abs(ta0 - ts) <= np.abs(ta1 - ts), j0, j1)
+    ok = np.abs(t_agent[scene_of, pick] - ts) <= tolerance_s
+    out[scene_of[ok], slot_of[ok], pick[ok]] = xy[ok]
+    return out
