@@ -100,3 +100,31 @@ def test_bad_trajectories() -> None:
         m.get_candidate_centerlines_for_traj(np.zeros((0, 2)))
     with pytest.raises(InvalidQueryError, match="finite"):
         m.get_candidate_centerlines_for_traj(np.full((5, 2), np.nan))
+
+
+def test_batched_candidates_equal_one_query_at_a_time(
+    centerline_map: ArgoverseMap, argoverse_data: Path
+) -> None:
+    seqs = [(city, xy[:20]) for city, xy in _agents(argoverse_data, 40)]
+    far = np.array([[-1e5, -1e5], [-1e5 + 1.0, -1e5]])  # off the map: no candidates, others unaffected
+    parked = np.repeat(seqs[0][1][-1:], 20, axis=0)  # not moving: no alignment filter
+    for city in sorted({c for c, _ in seqs}):
+        trajs = [xy for c, xy in seqs if c == city] + [far, parked if seqs[0][0] == city else far]
+        batch = centerline_map.get_candidate_centerlines_for_trajs(trajs, 6, city_name=city)
+        assert len(batch) == len(trajs) and batch[-2] == []
+        for traj, got in zip(trajs, batch, strict=True):
+            one = centerline_map.get_candidate_centerlines_for_traj(traj, 6, city_name=city)
+            assert len(got) == len(one)
+            for a, b in zip(got, one, strict=True):
+                np.testing.assert_array_equal(a, b)
+        assert sum(len(b) > 0 for b in batch) >= len(trajs) - 2
+
+
+def test_batched_candidates_reject_a_malformed_trajectory() -> None:
+    m = ArgoverseMap([_lattice_city(3, 1)])
+    from argo_map_server.core import InvalidQueryError
+
+    ok = np.column_stack([np.linspace(1.0, 9.0, 20), np.zeros(20)])
+    assert len(m.get_candidate_centerlines_for_trajs([ok, ok], 3)) == 2
+    with pytest.raises(InvalidQueryError, match="finite"):
+        m.get_candidate_centerlines_for_trajs([ok, np.full((5, 2), np.nan)], 3)

@@ -19,7 +19,7 @@ from itertools import chain
 
 import numpy as np
 
-from argo_common.core.typing import NDArrayFloat
+from argo_common.core.typing import NDArrayFloat, NDArrayInt
 
 from .city_map import CityMap
 from .errors import InvalidQueryError
@@ -106,17 +106,28 @@ def _expand(
 
 def lane_sequence_centerline(city_map: CityMap, lane_ids: list[int]) -> NDArrayFloat:
     """Concatenated 2D centerline of a lane sequence, junction points not repeated."""
+    return lane_sequence_centerlines(city_map, [lane_ids])[0]
+
+
+def lane_sequence_centerlines(city_map: CityMap, sequences: list[list[int]]) -> list[NDArrayFloat]:
+    """:func:`lane_sequence_centerline` of several lane sequences, with one gather for all."""
+    if not sequences:
+        return []
     row_of = city_map._row_of
-    rows = np.array([row_of[lid] for lid in lane_ids], dtype=np.int64)
+    rows = np.array([row_of[lid] for sq in sequences for lid in sq], dtype=np.int64)
+    n_lanes = np.array([len(sq) for sq in sequences])
     pts, off = city_map._cl_points, city_map._cl_offsets
     first, end = off[rows], off[rows + 1]
+    # a lane's first vertex is dropped when it repeats the previous lane's last one (same sequence)
+    same_seq = np.ones(len(rows), dtype=bool)
+    same_seq[np.concatenate([[0], np.cumsum(n_lanes)[:-1]])] = False
     if len(rows) > 1:
         gap = np.abs(pts[first[1:]] - pts[end[:-1] - 1])
-        first[1:] += (gap < 1e-6).all(axis=1)
+        first[1:] += same_seq[1:] & (gap < 1e-6).all(axis=1)
     lens = end - first
-    # one gather: the vertex ranges [first, end) of every lane, back to back
     idx = np.arange(int(lens.sum())) + np.repeat(first - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-    return pts[idx]
+    seq_len = np.add.reduceat(lens, np.concatenate([[0], np.cumsum(n_lanes)[:-1]]))
+    return np.split(pts[idx], np.cumsum(seq_len)[:-1])
 
 
 def _remove_contained(seqs: list[list[int]]) -> list[list[int]]:
@@ -141,11 +152,7 @@ def _remove_contained(seqs: list[list[int]]) -> list[list[int]]:
     return [sq for sq, d in zip(seqs, dropped.tolist(), strict=True) if not d]
 
 
-def candidate_centerlines(
-    city_map: CityMap, traj_xy: NDArrayFloat, config: CandidateSearchConfig | None = None
-) -> list[Candidate]:
-    """Ranked candidate centerlines (with their lane ids) for an observed trajectory (T,2)."""
-    cfg = config or CandidateSearchConfig()
+def _clean_trajectory(traj_xy: NDArrayFloat) -> NDArrayFloat:
     traj = np.asarray(traj_xy, dtype=np.float64)
     if traj.ndim != 2 or traj.shape[1] < 2 or len(traj) == 0:
         raise InvalidQueryError(f"trajectory must be (T>=1, 2), got shape {traj.shape}")
@@ -153,27 +160,101 @@ def candidate_centerlines(
     traj = traj[np.isfinite(traj).all(axis=1)]
     if len(traj) == 0:
         raise InvalidQueryError("trajectory has no finite point")
-    last = traj[-1]
-    radius = cfg.manhattan_threshold_m
-    start_lanes = city_map.get_lane_ids_in_xy_bbox(float(last[0]), float(last[1]), radius)
-    while not start_lanes and radius < cfg.max_search_radius_m:
-        radius *= 2.0
-        start_lanes = city_map.get_lane_ids_in_xy_bbox(float(last[0]), float(last[1]), radius)
-    if not start_lanes:
+    return traj
+
+
+def candidate_centerlines(
+    city_map: CityMap, traj_xy: NDArrayFloat, config: CandidateSearchConfig | None = None
+) -> list[Candidate]:
+    """Ranked candidate centerlines (with their lane ids) for an observed trajectory (T,2)."""
+    return candidate_centerlines_batch(city_map, [_clean_trajectory(traj_xy)], config)[0]
+
+
+def candidate_centerlines_batch(
+    city_map: CityMap, trajs_xy: list[NDArrayFloat], config: CandidateSearchConfig | None = None
+) -> list[list[Candidate]]:
+    """:func:`candidate_centerlines` of several trajectories; the spatial queries (start lanes,
+    points in lane polygons, alignment with the start lanes) are batched over all of them.
+
+    A trajectory that is not (T, 2) with a finite point gets an InvalidQueryError for the batch.
+    """
+    cfg = config or CandidateSearchConfig()
+    trajs = [_clean_trajectory(t) for t in trajs_xy]
+    if not trajs:
         return []
-    n_obs = len(traj)
+    lasts = np.stack([t[-1] for t in trajs])
+    # start lanes: a Manhattan box around the last point, doubled until something is found
+    start_lanes: list[list[int]] = [[] for _ in trajs]
+    pending = np.arange(len(trajs))
+    radius = cfg.manhattan_threshold_m
+    while True:
+        qi, rows = city_map.lane_rows_in_boxes(lasts[pending], radius)
+        order = np.lexsort((rows, qi))
+        qi, ids = qi[order], city_map.lane_ids[rows[order]]
+        found = np.zeros(len(pending), dtype=bool)
+        for q, group in _groups(qi, ids):
+            start_lanes[int(pending[q])] = group
+            found[q] = True
+        pending = pending[~found]
+        if len(pending) == 0 or radius >= cfg.max_search_radius_m:
+            break
+        radius *= 2.0
+    # observed points inside each lane polygon, one query for every trajectory
+    offsets = np.concatenate([[0], np.cumsum([len(t) for t in trajs])])
+    pt_idx, lane_hit = city_map.get_lane_ids_containing_points(np.concatenate(trajs))
+    owner = np.searchsorted(offsets, pt_idx, side="right") - 1
+    points_of_lane: list[dict[int, int]] = [{} for _ in trajs]
+    for o, p, lid in zip(owner.tolist(), (pt_idx - offsets[owner]).tolist(), lane_hit.tolist(), strict=True):
+        d = points_of_lane[o]
+        d[lid] = d.get(lid, 0) | (1 << p)
+    # alignment of each start lane with the direction of travel, one query for every pair
+    headings = np.stack([t[-1] - t[0] for t in trajs])
+    moving = np.linalg.norm(headings, axis=1) > 1.0
+    align: list[dict[int, float]] = [{lid: 0.0 for lid in sl} for sl in start_lanes]
+    pair_traj = [i for i, sl in enumerate(start_lanes) if moving[i] for _ in sl]
+    if pair_traj:
+        pair_rows = np.array(
+            [city_map.row(lid) for i, sl in enumerate(start_lanes) if moving[i] for lid in sl], dtype=np.int64
+        )
+        pt = np.asarray(pair_traj)
+        _, tangents = city_map.distance_to_lanes(lasts[pt], pair_rows)
+        unit = headings[pt] / np.linalg.norm(headings[pt], axis=1, keepdims=True)
+        cos = np.einsum("qd,qd->q", tangents, unit)
+        for i, lid, c in zip(pair_traj, city_map.lane_ids[pair_rows].tolist(), cos.tolist(), strict=True):
+            align[i][lid] = c
+    return [
+        _search(city_map, cfg, len(t), sl, pol, al, bool(mv)) if sl else []
+        for t, sl, pol, al, mv in zip(trajs, start_lanes, points_of_lane, align, moving, strict=True)
+    ]
+
+
+def _groups(keys: NDArrayInt, values: NDArrayInt) -> list[tuple[int, list[int]]]:
+    """(key, values) runs of a key-sorted pair list."""
+    if len(keys) == 0:
+        return []
+    cut = np.flatnonzero(np.diff(keys)) + 1
+    starts = np.concatenate([[0], cut])
+    vals = values.tolist()
+    ends = [*cut.tolist(), len(keys)]
+    return [(int(keys[a]), [int(v) for v in vals[a:b]]) for a, b in zip(starts.tolist(), ends, strict=True)]
+
+
+def _search(
+    city_map: CityMap,
+    cfg: CandidateSearchConfig,
+    n_obs: int,
+    start_lanes: list[int],
+    points_of_lane: dict[int, int],
+    align_of: dict[int, float],
+    moving: bool,
+) -> list[Candidate]:
+    """The lane-graph part of the search for one trajectory (see the module docstring)."""
     front = cfg.front_distance_m
     if front is None:
         front = cfg.dfs_threshold_front_scale * (n_obs + 1) / 10.0
     back = cfg.back_distance_m
     if back is None:
         back = cfg.dfs_threshold_back_scale * (n_obs + 4) / 10.0
-
-    # point-in-polygon bookkeeping: observed points (as a bitmask) inside each lane polygon
-    pt_idx, lane_hit = city_map.get_lane_ids_containing_points(traj)
-    points_of_lane: dict[int, int] = {}
-    for p, lid in zip(pt_idx.tolist(), lane_hit.tolist(), strict=True):
-        points_of_lane[lid] = points_of_lane.get(lid, 0) | (1 << p)
 
     def covered(lanes_seq: list[int]) -> int:
         m = 0
@@ -201,24 +282,10 @@ def candidate_centerlines(
                     start_of[seq] = lane
                     n_lane += 1
     seqs = _remove_contained(seqs)
-    starts = [start_of[tuple(s)] for s in seqs]
-
-    heading = traj[-1] - traj[0]
-    moving = float(np.linalg.norm(heading)) > 1.0
-    # alignment of each start lane (the lane the agent is on now) with the direction of travel
-    align_of: dict[int, float] = {lid: 0.0 for lid in start_lanes}
-    if moving:
-        rows = np.array([city_map.row(lid) for lid in start_lanes], dtype=np.int64)
-        _, tangents = city_map.distance_to_lanes(np.repeat(last[None, :], len(rows), axis=0), rows)
-        cos = tangents @ (heading / np.linalg.norm(heading))
-        align_of = dict(zip(start_lanes, cos.tolist(), strict=True))
-    ranked: list[tuple[int, float, list[int]]] = []
-    for lanes_seq, start in zip(seqs, starts, strict=True):
-        ranked.append((covered(lanes_seq), align_of[start], lanes_seq))
+    ranked = [(covered(sq), align_of[start_of[tuple(sq)]], sq) for sq in seqs]
     if cfg.require_alignment and moving and any(al > 0 for _, al, _ in ranked):
         ranked = [r for r in ranked if r[1] > 0]
     ranked.sort(key=lambda r: (-r[0], -r[1]))
-    return [
-        Candidate(seq, lane_sequence_centerline(city_map, seq), score, al)
-        for score, al, seq in ranked[: cfg.max_candidates]
-    ]
+    ranked = ranked[: cfg.max_candidates]
+    lines = lane_sequence_centerlines(city_map, [seq for _, _, seq in ranked])
+    return [Candidate(seq, cl, score, al) for (score, al, seq), cl in zip(ranked, lines, strict=True)]

@@ -388,6 +388,20 @@ class CityMap:
         rows = self.polygon_tree.query(box, predicate="intersects")
         return [int(i) for i in self.lane_ids[np.sort(rows)]]
 
+    def lane_rows_in_boxes(self, centers_xy: NDArrayFloat, radius_m: float) -> tuple[NDArrayInt, NDArrayInt]:
+        """Pairs (query index, lane row) of the lanes whose polygon intersects each square
+        [x ± r] × [y ± r] (one spatial-index query for all of them)."""
+        c = as_points(centers_xy)[:, :2]
+        if len(self.polygons) == 0 or len(c) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if not (np.isfinite(c).all() and np.isfinite(radius_m)) or radius_m < 0:
+            raise InvalidQueryError(
+                f"bad box queries (radius_m={radius_m}, finite centres: {np.isfinite(c).all()})"
+            )
+        boxes = shapely.box(c[:, 0] - radius_m, c[:, 1] - radius_m, c[:, 0] + radius_m, c[:, 1] + radius_m)
+        qi, ti = self.polygon_tree.query(boxes, predicate="intersects")
+        return qi.astype(np.int64), ti.astype(np.int64)
+
     def get_lane_ids_in_boxes(
         self, centers_xy: NDArrayFloat, radius_m: float
     ) -> tuple[NDArrayInt, NDArrayInt]:

@@ -18,7 +18,7 @@ from argo_common.core.typing import NDArrayBool, NDArrayByte, NDArrayFloat, NDAr
 from . import render
 from .av1_map import av1_vector_map_files, load_av1_map_dir
 from .av2_map import is_av2_map_dir, load_av2_map_dir
-from .candidates import CandidateSearchConfig, candidate_centerlines
+from .candidates import CandidateSearchConfig, candidate_centerlines, candidate_centerlines_batch
 from .centerline_map import TopologyConfig, centerline_npz_files, is_centerline_npz, load_centerline_npz
 from .city_map import GROUND_HEIGHT_THRESHOLD_M, CityMap, LocalRasters, as_points
 from .errors import MapFormatError, UnknownCityError
@@ -310,6 +310,21 @@ class ArgoverseMap:
         base = config or CandidateSearchConfig()
         cfg = CandidateSearchConfig(**{**base.__dict__, "max_candidates": int(max_candidates)})
         return [(c.lane_ids, c.centerline) for c in candidate_centerlines(self.city(city_name), traj_xy, cfg)]
+
+    def get_candidate_centerlines_for_trajs(
+        self,
+        trajs_xy: list[NDArrayFloat],
+        max_candidates: int = 6,
+        *,
+        city_name: str | None = None,
+        config: CandidateSearchConfig | None = None,
+    ) -> list[list[NDArrayFloat]]:
+        """:meth:`get_candidate_centerlines_for_traj` of several trajectories of one city, with
+        the spatial queries batched (InvalidQueryError when any trajectory is malformed)."""
+        base = config or CandidateSearchConfig()
+        cfg = CandidateSearchConfig(**{**base.__dict__, "max_candidates": int(max_candidates)})
+        found = candidate_centerlines_batch(self.city(city_name), list(trajs_xy), cfg)
+        return [[c.centerline for c in cands] for cands in found]
 
     def get_candidate_centerlines_for_traj(
         self,

@@ -43,7 +43,11 @@ from argo_forecaster.core.learned.anchor_features import (
 )
 from argo_forecaster.core.learned.errors import MapRequiredError
 from argo_forecaster.core.learned.geometry import from_frame, to_frame
-from argo_forecaster.core.learned.mapctx import CandidateCenterlineMap, candidate_centerlines
+from argo_forecaster.core.learned.mapctx import (
+    CandidateCenterlineMap,
+    candidate_centerlines,
+    candidate_centerlines_batch,
+)
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
 
@@ -175,7 +179,10 @@ class LaneAnchorForecaster:
 
     def features(self, scenes: list[ObservedScene], mirror: bool = False) -> dict[str, NDArrayFloat]:
         """The network inputs of ``scenes`` (map candidates queried per scene, the rest batched)."""
-        return batch_features(scenes, [self._lines(s) for s in scenes], self.hparams, mirror)
+        if self.map_api is None:
+            raise MapRequiredError(f"{self.name} needs a map (--map PATH)")
+        lines = candidate_centerlines_batch(self.map_api, scenes, self.hparams.n_candidates)
+        return batch_features(scenes, lines, self.hparams, mirror)
 
     # training ---------------------------------------------------------------------------------
     def training_tensors(self, seqs: list[Sequence], progress: bool = False) -> dict[str, torch.Tensor]:

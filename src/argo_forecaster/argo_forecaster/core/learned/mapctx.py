@@ -42,6 +42,42 @@ def candidate_centerlines(
         )
     except (MapError, LookupError, ValueError):
         return []
+    return usable_lines(lines, max_candidates, min_length_m)
+
+
+def candidate_centerlines_batch(
+    map_api: CandidateCenterlineMap,
+    scenes: list[ObservedScene],
+    max_candidates: int,
+    min_length_m: float = 1.0,
+) -> list[list[NDArrayFloat]]:
+    """:func:`candidate_centerlines` of every scene; one batched map query per city when the map
+    offers ``get_candidate_centerlines_for_trajs`` (the scenes of a city whose batch the map
+    rejects are asked one by one, so one bad trajectory costs only its own candidates)."""
+    batched = getattr(map_api, "get_candidate_centerlines_for_trajs", None)
+    out: list[list[NDArrayFloat]] = [[] for _ in scenes]
+    if batched is None:
+        return [candidate_centerlines(map_api, sc, max_candidates, min_length_m) for sc in scenes]
+    by_city: dict[str, list[int]] = {}
+    for i, sc in enumerate(scenes):
+        by_city.setdefault(sc.city_name, []).append(i)
+    for city, idx in by_city.items():
+        try:
+            found = batched([scenes[i].agent.xy for i in idx], max_candidates, city_name=city)
+        except (MapError, LookupError, ValueError):
+            for i in idx:
+                out[i] = candidate_centerlines(map_api, scenes[i], max_candidates, min_length_m)
+            continue
+        for i, lines in zip(idx, found, strict=True):
+            out[i] = usable_lines(lines, max_candidates, min_length_m)
+    return out
+
+
+def usable_lines(
+    lines: list[NDArrayFloat], max_candidates: int, min_length_m: float = 1.0
+) -> list[NDArrayFloat]:
+    """``lines`` without consecutive duplicate vertices, minus those with fewer than 2 distinct
+    vertices or shorter than ``min_length_m``; at most ``max_candidates``."""
     if not lines:
         return []
     # dedup + length check of all lines at once
