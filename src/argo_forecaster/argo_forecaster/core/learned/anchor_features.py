@@ -168,13 +168,18 @@ def batch_features(
         raise ValueError("batch_features needs at least one scene")
     if len(lines_city) != len(scenes):
         raise ValueError(f"{len(scenes)} scenes but {len(lines_city)} candidate lists")
+    if len(scenes) <= chunk:
+        return _batch_features(scenes, lines_city, hp, mirror)
+    # chunks of similar path length (the history's lane window) and line size pad less
+    path = np.array([np.linalg.norm(np.diff(s.agent.xy, axis=0), axis=1).sum() for s in scenes])
+    order = np.argsort(path, kind="stable")
     parts = [
-        _batch_features(scenes[i : i + chunk], lines_city[i : i + chunk], hp, mirror)
-        for i in range(0, len(scenes), chunk)
+        _batch_features([scenes[j] for j in idx], [lines_city[j] for j in idx], hp, mirror)
+        for idx in np.array_split(order, -(-len(scenes) // chunk))
     ]
-    if len(parts) == 1:
-        return parts[0]
-    return {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    return {k: np.concatenate([p[k] for p in parts], axis=0)[inverse] for k in parts[0]}
 
 
 def _batch_features(

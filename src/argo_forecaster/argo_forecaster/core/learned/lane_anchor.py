@@ -369,14 +369,18 @@ def select_modes_batch(
         kept[:, step] = j
         blocked[rows, j] = True
         current = np.minimum(current, d[rows, :, j])
+    # each valid proposal's mass goes to its nearest kept mode (picks past a scene's own count own nothing)
+    n_keep = np.minimum(k, n_valid)  # (B,)
+    d_sel = np.take_along_axis(d, kept[:, None, :], axis=2)  # (B, P, k_max)
+    d_sel = np.where(np.arange(k_max)[None, None, :] < n_keep[:, None, None], d_sel, np.inf)
+    owner = np.argmin(d_sel, axis=2)  # (B, P)
+    mass = np.zeros((bsz, k_max))
+    np.add.at(mass, (np.repeat(rows, n_prop), owner.ravel()), p.ravel())
     out = []
     for i in range(bsz):
-        ki = int(min(k, n_valid[i]))
-        pick = kept[i, :ki]
-        vi = np.flatnonzero(valid[i])
-        owner = np.argmin(d[i][np.ix_(vi, pick)], axis=1)
-        mass = np.bincount(owner, weights=p[i, vi], minlength=ki)
-        probs = mass / mass.sum() if mass.sum() > 0 else np.full(ki, 1.0 / ki)
+        ki = int(n_keep[i])
+        mi = mass[i, :ki]
+        probs = mi / mi.sum() if mi.sum() > 0 else np.full(ki, 1.0 / ki)
         order = np.argsort(-probs, kind="stable")
-        out.append(Forecast(traj[i, pick[order]], probs[order]))
+        out.append(Forecast(traj[i, kept[i, :ki][order]], probs[order]))
     return out
