@@ -119,3 +119,71 @@ def test_fragment_ahead_of_a_pulling_away_car_starts_no_track() -> None:
     assert _inside_track_boxes(front, [tr], box, 1.75)[0]
     # The next car in the queue (6.5 m on) and the car in the next lane (3.5 m aside) are not fragments.
     assert not _inside_track_boxes(np.array([[0.0, 6.5], [3.5, 0.0]]), [tr], box, 1.75).any()
+
+
+def test_hidden_moving_car_found_along_its_path_not_in_the_next_lane() -> None:
+    """Re-identification along the path (association.reid_along_fraction / reid_lateral_gate_m):
+    a car hidden for 5 s at 8 m/s comes back 9 m ahead of its prediction (its speed was
+    underestimated) and gets its id back; a car 3.2 m beside the prediction (the next lane)
+    does not, even where the grown Kalman covariance alone would accept it."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, Tracker
+
+    def lost_track() -> Track:
+        kf = motion.make_kalman_filter(np.array([0.0, -40.0]), initial_velocity=np.array([0.0, -8.0]))
+        kf.P = np.diag([6.0, 6.0, 1.0, 1.0])  # 5 s of prediction: 2.5 m position std
+        return Track(3, kf, 0.8, -np.pi / 2, np.zeros((3, 2)), 0, 20, hits=34, misses=50)
+
+    cfg = TrackerConfig()
+    tracker = Tracker(cfg, None)
+    tracker.lost = [lost_track()]
+    t_ns = 5_000_000_000
+    beside = _dets([(3.2, -42.0)])  # Mahalanobis d2 ~ 2.3: inside the chi2 gate
+    revived, new = tracker._reidentify(np.array([0]), beside, t_ns)
+    assert len(revived) == 0 and new.tolist() == [0]
+    ahead = _dets([(0.3, -49.0)])  # 9 m on: beyond the chi2 gate, within 25 % of the 40 m travelled
+    revived, new = tracker._reidentify(np.array([0]), ahead, t_ns)
+    assert revived.tolist() == [0] and tracker.tracks[0].track_id == 3
+    cfg.association.reid_along_fraction = 0.0  # without the along-path gate: a new id
+    tracker = Tracker(cfg, None)
+    tracker.lost = [lost_track()]
+    assert len(tracker._reidentify(np.array([0]), ahead, t_ns)[0]) == 0
+
+
+def test_unobserved_track_coasts_along_the_lane() -> None:
+    """motion.coast_follow_lane: a coasting track keeps the along-lane part of its velocity;
+    in an intersection, or crossing the lane, it keeps its own velocity."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.map_access import LaneInfo
+    from argo_tracker.core.tracker import Track, follow_lanes
+
+    def track(v: tuple[float, float]) -> Track:
+        kf = motion.make_kalman_filter(np.zeros(2), initial_velocity=np.array(v))
+        return Track(1, kf, 0.8, 0.0, np.zeros((3, 2)), 0, 20, hits=10, misses=3)
+
+    tracks = [track((2.6, 12.0)), track((2.6, 12.0)), track((8.0, 8.0)), track((-0.5, -9.0))]
+    lanes = LaneInfo(
+        np.array([[0.0, 1.0]] * 4), np.array([0.9, 0.9, 0.9, 0.9]), np.array([False, True, False, False])
+    )
+    changed = follow_lanes(tracks, lanes, 0.3, 30.0)
+    assert changed.tolist() == [True, False, False, True]
+    np.testing.assert_allclose(tracks[0].velocity_xy, [0.0, 12.0])
+    np.testing.assert_allclose(tracks[1].velocity_xy, [2.6, 12.0])  # in an intersection
+    np.testing.assert_allclose(tracks[2].velocity_xy, [8.0, 8.0])  # 45 deg off the lane
+    np.testing.assert_allclose(tracks[3].velocity_xy, [0.0, -9.0])  # against the lane direction
+
+
+def test_duplicate_track_on_a_fragment_is_dropped() -> None:
+    """association.drop_duplicate_tracks: of two matched tracks 1.5 m apart along one car, the
+    younger goes; a coasting track drifting through the car's box, and a car 6 m ahead, stay."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.tracker import Track, duplicate_tracks
+
+    def track(tid: int, x: float, hits: int, misses: int = 0) -> Track:
+        kf = motion.make_kalman_filter(np.array([x, 0.0]))
+        return Track(tid, kf, 0.8, 0.0, np.zeros((3, 2)), 0, 20, hits=hits, misses=misses)
+
+    box = (4.5, 1.9, 1.6)
+    tracks = [track(4, 1.5, 3), track(2, 0.0, 30), track(5, 6.0, 8), track(7, -1.0, 40, misses=2)]
+    assert duplicate_tracks(tracks, box).tolist() == [True, False, False, False]

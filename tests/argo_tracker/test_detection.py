@@ -9,6 +9,7 @@ from argo_tracker.core.detection import (
     detect_vehicles,
     hidden_side_shift,
     merge_fragments,
+    merge_fragments_in_boxes,
     min_area_rect,
     smallest_enclosing_circle,
 )
@@ -75,6 +76,32 @@ def test_merge_fragments_joins_one_car_not_two() -> None:
     out = merge_fragments(xy, labels, merge_distance_m=3.0, max_length_m=7.5, max_width_m=3.5)
     assert out[0] == out[150]  # the two halves merged
     assert out[250] != out[0]  # the neighbour stays apart (the union would be 10.7 m long)
+
+
+def test_fragments_inside_one_track_box_merge() -> None:
+    """detection.track_merge_*: a distant car's front and rear (bounding-box centres 3.6 m apart,
+    beyond merge_distance_m) join inside the car's predicted box; the next car in the queue, and
+    pieces outside every box, stay apart."""
+    rng = np.random.default_rng(4)
+    rear = np.c_[rng.uniform(-2.2, -1.4, 30), rng.uniform(-0.9, -0.8, 30)]
+    front = np.c_[rng.uniform(1.4, 2.2, 30), rng.uniform(-0.9, -0.8, 30)]
+    queue = np.c_[rng.uniform(3.6, 8.0, 60), rng.uniform(-0.9, 0.9, 60)]  # the next car
+    far = np.c_[rng.uniform(20.0, 21.0, 20), rng.uniform(-0.9, 0.9, 20)]
+    far2 = far + np.array([3.6, 0.0])
+    xy = np.concatenate([rear, front, queue, far, far2])
+    labels = np.r_[np.zeros(30, int), np.ones(30, int), np.full(60, 2), np.full(20, 3), np.full(20, 4)]
+    assert (merge_fragments(xy, labels, 3.0, 6.3, 3.5) == labels).all()  # too far apart for it
+    box = (4.5, 1.9, 1.6)
+    out = merge_fragments_in_boxes(
+        xy, labels, np.array([[0.2, 0.0]]), np.array([0.0]), box, 0.3, 6.3, 3.5, 1.75
+    )
+    assert out[0] == out[45]  # front and rear: one segment
+    assert len({out[0], out[100], out[130], out[150]}) == 4  # the queue and the far pieces stay apart
+    # The box across the queue: its union with the car would be 10 m long, so nothing merges there.
+    out = merge_fragments_in_boxes(
+        xy, labels, np.array([[3.0, 0.0]]), np.array([0.0]), box, 0.3, 6.3, 3.5, 1.75
+    )
+    assert out[45] != out[100]
 
 
 def test_hidden_side_shift_end_face() -> None:

@@ -48,6 +48,8 @@ tracker_node:
     detection.max_volume_m3: 60.0
     detection.merge_distance_m: 3.0
     detection.merge_max_length_m: 6.3
+    detection.track_merge_margin_m: 0.3
+    detection.track_merge_along_margin_m: 1.75
     detection.tall_cap_m: 3.0
     detection.max_tall_fraction: 0.3
     detection.complete_hidden_side: true
@@ -61,10 +63,15 @@ tracker_node:
     association.report_coasting: true
     association.suppress_births_in_tracks: true
     association.suppress_margin_m: 1.75
-    association.reid_max_frames: 30
+    association.drop_duplicate_tracks: true
+    association.duplicate_overlap: 1.0
+    association.reid_max_frames: 90
     association.reid_min_hits: 3
     association.reid_chi2: 9.21
-    association.reid_max_gate_m: 10.0
+    association.reid_max_gate_m: 15.0
+    association.reid_moving_min_speed_mps: 1.0
+    association.reid_along_fraction: 0.25
+    association.reid_lateral_gate_m: 1.75
     motion.model: cv
     motion.process_accel_std_mps2: 2.0
     motion.measurement_pos_std_m: 0.4
@@ -75,6 +82,9 @@ tracker_node:
     motion.icp_max_correspondence_m: 1.0
     motion.icp_min_width_m: 0.0
     motion.max_speed_mps: 35.0
+    motion.coast_follow_lane: true
+    motion.coast_lane_min_confidence: 0.3
+    motion.coast_lane_max_angle_deg: 30.0
     orientation.lane_snap: true
     orientation.lane_snap_max_points: 600
     orientation.lane_snap_min_confidence: 0.3

@@ -70,6 +70,11 @@ class DetectionConfig:
     #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
     #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
     #: cells is dropped (1.0 disables the test).
+    #: Segments whose centres lie in one track's predicted box (grown by this on every side)
+    #: merge when the union fits a vehicle (< 0: off).
+    track_merge_margin_m: float = 0.3
+    #: ... grown by this along the track's heading instead (a distant car's front and rear).
+    track_merge_along_margin_m: float = 1.75
     tall_cap_m: float = 3.0
     max_tall_fraction: float = 0.3
     #: Complete a partially seen segment towards the predefined box on the side hidden from the
@@ -99,15 +104,26 @@ class AssociationConfig:
     #: ... the footprint grown by this much along the track's heading (a car split into its front
     #: and rear ends while it pulls away).
     suppress_margin_m: float = 1.75
+    #: Two tracks matched this sweep with one's centre inside the other's box footprint (scaled
+    #: by ``duplicate_overlap``) follow fragments of one car: the weaker (fewer hits, then the
+    #: younger id) is dropped.
+    drop_duplicate_tracks: bool = True
+    duplicate_overlap: float = 1.0
     #: Tracks with at least ``reid_min_hits`` hits that ran out of coasting frames stay hidden
     #: (predicted, not reported) for this many more sweeps; a new detection inside such a track's
     #: gate gets the old id back (0: off).
-    reid_max_frames: int = 30
+    reid_max_frames: int = 90
     reid_min_hits: int = 3
     #: Re-identification gate: squared Mahalanobis distance on the predicted position covariance
     #: (at least ``gate_m`` in metres, never farther than ``reid_max_gate_m``).
     reid_chi2: float = 9.21
-    reid_max_gate_m: float = 10.0
+    reid_max_gate_m: float = 15.0
+    #: Lost tracks moving at least this fast are re-identified along their path: within
+    #: ``reid_along_fraction`` of the distance travelled while hidden (or the gates above) ahead
+    #: of or behind the prediction, and never more than ``reid_lateral_gate_m`` beside it.
+    reid_moving_min_speed_mps: float = 1.0
+    reid_along_fraction: float = 0.25
+    reid_lateral_gate_m: float = 1.75
 
 
 @dataclass
@@ -124,6 +140,12 @@ class MotionConfig:
     #: ICP velocities only from segments at least this wide (an L-shape, not a single face).
     icp_min_width_m: float = 0.0
     max_speed_mps: float = 35.0
+    #: While unobserved (coasting or lost), a track on a lane (confidence at least
+    #: ``coast_lane_min_confidence``, not in an intersection) moving along it (within
+    #: ``coast_lane_max_angle_deg``) keeps only the along-lane part of its velocity.
+    coast_follow_lane: bool = True
+    coast_lane_min_confidence: float = 0.3
+    coast_lane_max_angle_deg: float = 30.0
 
 
 @dataclass
@@ -257,6 +279,8 @@ DESCRIPTIONS: dict[str, str] = {
     "detection.max_volume_m3": "vehicle gate: max volume (m^3)",
     "detection.merge_distance_m": "merge segments closer than this when the union fits a vehicle (m)",
     "detection.merge_max_length_m": "max length of a merged segment (m)",
+    "detection.track_merge_margin_m": "merge segments inside one predicted track box grown by this (m; < 0 = off)",
+    "detection.track_merge_along_margin_m": "track-box fragment merging: the box grown by this along the heading (m)",
     "detection.tall_cap_m": "points between the height cap and this mark tall structures (m)",
     "detection.max_tall_fraction": "drop segments with more of their points under tall structures (1 = off)",
     "detection.complete_hidden_side": "complete single-face segments towards the box on the hidden side",
@@ -270,10 +294,15 @@ DESCRIPTIONS: dict[str, str] = {
     "association.report_coasting": "report tracks while they coast",
     "association.suppress_births_in_tracks": "no new track from a detection inside an existing track's box",
     "association.suppress_margin_m": "birth suppression: the track box grown by this along its heading (m)",
+    "association.drop_duplicate_tracks": "of two matched tracks with one inside the other's box, drop the weaker",
+    "association.duplicate_overlap": "duplicate test: the box footprint scaled by this",
     "association.reid_max_frames": "lost tracks stay hidden this many sweeps to get their id back (0 = off)",
     "association.reid_min_hits": "only tracks with at least this many hits are kept for re-identification",
     "association.reid_chi2": "re-identification gate: squared Mahalanobis distance on the predicted position",
     "association.reid_max_gate_m": "re-identification never farther than this (m)",
+    "association.reid_moving_min_speed_mps": "lost tracks at least this fast are re-identified along their path (m/s)",
+    "association.reid_along_fraction": "re-id along the path: this fraction of the distance travelled while hidden",
+    "association.reid_lateral_gate_m": "re-id of a moving track: at most this far beside its predicted path (m)",
     "motion.model": "cv (constant velocity) | static",
     "motion.process_accel_std_mps2": "Kalman process noise: acceleration std (m/s^2)",
     "motion.measurement_pos_std_m": "Kalman measurement noise: position std (m)",
@@ -283,6 +312,9 @@ DESCRIPTIONS: dict[str, str] = {
     "motion.icp_max_points": "ICP subsamples each segment to this many points",
     "motion.icp_max_correspondence_m": "ICP correspondence radius (m)",
     "motion.max_speed_mps": "reject ICP velocities above this (m/s)",
+    "motion.coast_follow_lane": "unobserved tracks on a lane keep only the along-lane part of their velocity",
+    "motion.coast_lane_min_confidence": "coasting along the lane needs at least this lane-direction confidence",
+    "motion.coast_lane_max_angle_deg": "coast along the lane only when the velocity is within this angle of it (deg)",
     "motion.icp_min_width_m": "use ICP velocities only from segments at least this wide (m)",
     "orientation.lane_snap": "snap headings to the lane direction (paper)",
     "orientation.lane_snap_max_points": "snap only segments with at most this many points",

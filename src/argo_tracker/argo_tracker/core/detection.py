@@ -171,6 +171,68 @@ def merge_fragments(
     return out
 
 
+def merge_fragments_in_boxes(
+    xy: NDArrayFloat,
+    labels: np.ndarray,
+    box_xy: NDArrayFloat,
+    box_yaw_rad: NDArrayFloat,
+    box_size_m: tuple[float, float, float],
+    margin_m: float,
+    max_length_m: float,
+    max_width_m: float,
+    along_margin_m: float | None = None,
+) -> np.ndarray:
+    """Join the segments whose centres fall in one predicted track box (a car whose returns
+    broke into pieces too far apart for ``merge_fragments``: a distant car's front and rear).
+
+    ``box_xy`` (T, 2) and ``box_yaw_rad`` (T,) are the tracks' predicted footprints (the
+    predefined box grown by ``margin_m`` across and ``along_margin_m`` (default: the same) along
+    the heading); a segment inside several goes to the nearest. The pieces of a box merge when their union still fits a vehicle (min-area rectangle
+    within ``max_length_m`` x ``max_width_m``). Segment statistics are vectorised; the loop runs
+    over the few boxes holding two or more pieces.
+    """
+    sel = labels >= 0
+    t_xy = np.asarray(box_xy, dtype=np.float64).reshape(-1, 2)
+    if not np.any(sel) or len(t_xy) == 0:
+        return labels
+    lab = labels[sel]
+    pts = np.asarray(xy)[sel, :2]
+    order = np.argsort(lab, kind="stable")
+    lab, pts = lab[order], pts[order]
+    seg_ids, starts = np.unique(lab, return_index=True)
+    if len(seg_ids) < 2:
+        return labels
+    lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
+    hi = np.stack([np.maximum.reduceat(pts[:, 0], starts), np.maximum.reduceat(pts[:, 1], starts)], 1)
+    centres = 0.5 * (lo + hi)
+    d = centres[:, None, :] - t_xy[None, :, :]  # (S, T, 2)
+    c, s = np.cos(box_yaw_rad), np.sin(box_yaw_rad)
+    along = d[..., 0] * c + d[..., 1] * s
+    across = -d[..., 0] * s + d[..., 1] * c
+    along_margin = margin_m if along_margin_m is None else along_margin_m
+    inside = (np.abs(along) <= 0.5 * box_size_m[0] + along_margin) & (
+        np.abs(across) <= 0.5 * box_size_m[1] + margin_m
+    )
+    dist = np.where(inside, np.hypot(d[..., 0], d[..., 1]), np.inf)
+    owner = np.where(inside.any(axis=1), np.argmin(dist, axis=1), -1)  # (S,) nearest box
+    counts = np.bincount(owner[owner >= 0], minlength=len(t_xy))
+    ends = np.r_[starts[1:], len(lab)]
+    remap = np.arange(int(labels.max()) + 1)
+    changed = False
+    for t in np.flatnonzero(counts >= 2):
+        members = np.flatnonzero(owner == t)
+        union = np.concatenate([pts[starts[m] : ends[m]] for m in members])
+        _, length, width, _ = min_area_rect(union)
+        if length <= max_length_m and width <= max_width_m:
+            remap[seg_ids[members]] = seg_ids[members[0]]
+            changed = True
+    if not changed:
+        return labels
+    out = labels.copy()
+    out[sel] = remap[labels[sel]]
+    return out
+
+
 def detect_vehicles(
     points_city: NDArrayFloat,
     labels: np.ndarray,

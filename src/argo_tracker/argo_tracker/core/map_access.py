@@ -150,6 +150,10 @@ class LaneInfo:
     def empty(cls, n: int) -> LaneInfo:
         return cls(np.zeros((n, 2)), np.zeros(n), np.zeros(n, dtype=bool))
 
+    def subset(self, index: np.ndarray) -> LaneInfo:
+        """The rows ``index`` (int indices or a bool mask)."""
+        return LaneInfo(self.direction[index], self.confidence[index], self.in_intersection[index])
+
 
 class TrackerMap(Protocol):
     def prepare(self, ego_xy: NDArrayFloat) -> None: ...

@@ -22,7 +22,13 @@ from argo_tracker.core import motion
 from argo_tracker.core.association import Association, associate
 from argo_tracker.core.camera_mask import PinholeCamera, clusters_supported_by_masks
 from argo_tracker.core.config import TrackerConfig
-from argo_tracker.core.detection import Detections, detect_vehicles, drop_tall_segments, merge_fragments
+from argo_tracker.core.detection import (
+    Detections,
+    detect_vehicles,
+    drop_tall_segments,
+    merge_fragments,
+    merge_fragments_in_boxes,
+)
 from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
@@ -120,6 +126,72 @@ def _transform(t: SE3, p: NDArrayFloat) -> NDArrayFloat:
     out = np.empty_like(p)
     for i in range(3):
         out[:, i] = p[:, 0] * r[i, 0] + p[:, 1] * r[i, 1] + p[:, 2] * r[i, 2] + tr[i]
+    return out
+
+
+def follow_lanes(
+    tracks: list[Track], lanes: LaneInfo, min_confidence: float, max_angle_deg: float
+) -> np.ndarray:
+    """Coasting along the lane: for unobserved tracks on a lane (confident, not in an
+    intersection) whose velocity points along the lane (within ``max_angle_deg``, either sense),
+    keep only the along-lane part of the velocity. A lateral velocity (mostly a centroid that
+    slid over a partly seen car) then no longer drifts the prediction off the road while the car
+    is hidden. Returns (T,) bool: the tracks changed."""
+    if not tracks:
+        return np.zeros(0, dtype=bool)
+    v = np.array([tr.velocity_xy for tr in tracks])
+    d = np.asarray(lanes.direction, dtype=np.float64).reshape(-1, 2)
+    norm = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(norm, 1e-9)[:, None]
+    along = (v * u).sum(1)
+    speed = np.hypot(v[:, 0], v[:, 1])
+    ok = (
+        (norm > 0.5)
+        & (np.asarray(lanes.confidence) >= min_confidence)
+        & ~np.asarray(lanes.in_intersection, dtype=bool)
+        & (np.abs(along) >= np.cos(np.deg2rad(max_angle_deg)) * speed)
+        & (speed > 0.0)
+    )
+    for k in np.flatnonzero(ok):
+        tracks[k].kf.x[2:4] = along[k] * u[k]
+    return ok
+
+
+def duplicate_tracks(
+    tracks: list[Track], box_size_m: tuple[float, float, float], overlap: float = 1.0
+) -> np.ndarray:
+    """(T,) bool: tracks that duplicate a stronger one. Both matched a detection this sweep and
+    the weaker one's centre lies inside the stronger one's box footprint (scaled by ``overlap``):
+    two cars cannot overlap, so the two detections are fragments of one car. A coasting track
+    that drifts through another car's box is left alone (its own car may come back).
+
+    Strength: more hits, then the older id. Greedy from the strongest: a kept track removes the
+    weaker tracks inside its box (a loop over tracks, not points)."""
+    n = len(tracks)
+    observed = np.array([tr.misses == 0 for tr in tracks])
+    xy = np.array([tr.xy for tr in tracks])
+    yaw = np.array([tr.yaw_rad for tr in tracks])
+    d = xy[None, :, :] - xy[:, None, :]  # (T, T, 2): j relative to i
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    along = d[..., 0] * c + d[..., 1] * s
+    across = -d[..., 0] * s + d[..., 1] * c
+    inside = (np.abs(along) <= 0.5 * overlap * box_size_m[0]) & (
+        np.abs(across) <= 0.5 * overlap * box_size_m[1]
+    )
+    np.fill_diagonal(inside, False)
+    inside &= observed[:, None] & observed[None, :]
+    order = sorted(range(n), key=lambda k: (-tracks[k].hits, tracks[k].track_id))
+    dropped = np.zeros(n, dtype=bool)
+    for i in order:
+        if not dropped[i]:
+            dropped |= inside[i] & (np.arange(n) != i) & ~_stronger(i, order, n)
+    return dropped
+
+
+def _stronger(i: int, order: list[int], n: int) -> np.ndarray:
+    """(n,) bool: the tracks ranked before ``i`` in ``order`` (and ``i`` itself)."""
+    out = np.zeros(n, dtype=bool)
+    out[order[: order.index(i) + 1]] = True
     return out
 
 
@@ -292,12 +364,26 @@ class Tracker:
             cfg.detection.merge_max_length_m,
             cfg.detection.max_width_m,
         )
+        # Tracks predicted to this sweep (association uses the same prediction): fragments of one
+        # predicted car box become one segment.
+        motion.predict_batch([tr.kf for tr in self.tracks] + [tr.kf for tr in self.lost], dt_s)
+        if cfg.detection.track_merge_margin_m >= 0 and self.tracks:
+            labels = merge_fragments_in_boxes(
+                p_city[:, :2],
+                labels,
+                np.array([tr.xy for tr in self.tracks]),
+                np.array([tr.yaw_rad for tr in self.tracks]),
+                cfg.detection.box_size_m,
+                cfg.detection.track_merge_margin_m,
+                cfg.detection.merge_max_length_m,
+                cfg.detection.max_width_m,
+                cfg.detection.track_merge_along_margin_m,
+            )
         dets = detect_vehicles(p_city, labels, ground_z, cfg.detection, city_SE3_egovehicle.translation[:2])
         timings["detection"] = (time.perf_counter() - t0) * 1e3
 
         # 5. Association (on predicted positions) -------------------------------------------------
         t0 = time.perf_counter()
-        motion.predict_batch([tr.kf for tr in self.tracks] + [tr.kf for tr in self.lost], dt_s)
         for tr in self.lost:
             tr.misses += 1
         track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
@@ -357,10 +443,15 @@ class Tracker:
         if len(matched_t):
             points_yaw[matched_t] = dets.points_yaw_rad[matched_d]
         ac = cfg.association
-        alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= ac.max_coast_frames]
+        dup = np.zeros(len(self.tracks), dtype=bool)
+        if ac.drop_duplicate_tracks and len(self.tracks) >= 2:
+            dup = duplicate_tracks(self.tracks, cfg.detection.box_size_m, ac.duplicate_overlap)
+        alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= ac.max_coast_frames and not dup[k]]
         if ac.reid_max_frames > 0:
             self.lost += [
-                tr for tr in self.tracks if tr.misses > ac.max_coast_frames and tr.hits >= ac.reid_min_hits
+                tr
+                for tr, d in zip(self.tracks, dup)
+                if tr.misses > ac.max_coast_frames and tr.hits >= ac.reid_min_hits and not d
             ]
             self.lost = [tr for tr in self.lost if tr.misses <= ac.max_coast_frames + ac.reid_max_frames]
         self.tracks = [self.tracks[k] for k in alive]
@@ -401,11 +492,25 @@ class Tracker:
 
         # 7. Orientation -------------------------------------------------------------------------
         t0 = time.perf_counter()
+        n_live = len(self.tracks)
+        hidden = self.tracks + self.lost  # live tracks first, then the lost ones (re-id memory)
+        want_lanes = cfg.orientation.lane_snap or mc.coast_follow_lane
+        lanes_all = LaneInfo.empty(len(hidden))
+        if hidden and want_lanes and self.map is not None:
+            lanes_all = self.map.lane_info(np.array([tr.xy for tr in hidden]))
+        if mc.coast_follow_lane and mc.model == "cv" and hidden:
+            unobserved = np.array([tr.misses > 0 for tr in hidden])
+            if unobserved.any():
+                follow_lanes(
+                    [tr for tr, u in zip(hidden, unobserved) if u],
+                    lanes_all.subset(unobserved),
+                    mc.coast_lane_min_confidence,
+                    mc.coast_lane_max_angle_deg,
+                )
         if self.tracks:
-            xy = np.array([tr.xy for tr in self.tracks])
-            lanes = LaneInfo.empty(len(xy))
-            if cfg.orientation.lane_snap and self.map is not None:
-                lanes = self.map.lane_info(xy)
+            lanes = (
+                lanes_all.subset(np.arange(n_live)) if cfg.orientation.lane_snap else LaneInfo.empty(n_live)
+            )
             # A track that is only a few hits old has an unreliable velocity: do not trust it yet.
             vel = np.array([tr.velocity_xy if tr.hits >= 3 else np.zeros(2) for tr in self.tracks])
             yaw, source = choose_heading(
@@ -474,7 +579,22 @@ class Tracker:
         inv = np.linalg.inv(cov)
         d2 = np.einsum("lki,lij,lkj->lk", diff, inv, diff)
         dist = np.hypot(diff[..., 0], diff[..., 1])
-        ok = ((d2 <= ac.reid_chi2) | (dist <= ac.gate_m)) & (dist <= ac.reid_max_gate_m)
+        near = dist <= ac.gate_m
+        ok = near | (d2 <= ac.reid_chi2)
+        # A moving car hidden for long is found again along its path (its speed estimate is off by
+        # a fraction of the distance travelled), never beside it (a car in the next lane): beyond
+        # the association gate, the wider gates need the lateral test.
+        vel = np.array([tr.velocity_xy for tr in self.lost])
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        moving = speed >= ac.reid_moving_min_speed_mps
+        if moving.any():
+            u = vel / np.maximum(speed, 1e-9)[:, None]
+            along = np.abs(np.einsum("lki,li->lk", diff, u))
+            lateral = np.abs(diff[..., 0] * u[:, None, 1] - diff[..., 1] * u[:, None, 0])
+            hidden_s = np.array([(timestamp_ns - tr.last_seen_ns) * 1e-9 for tr in self.lost])
+            along_ok = along <= (ac.reid_along_fraction * speed * hidden_s)[:, None]
+            ok = np.where(moving[:, None], near | ((ok | along_ok) & (lateral <= ac.reid_lateral_gate_m)), ok)
+        ok &= dist <= ac.reid_max_gate_m
         if not ok.any():
             return np.zeros(0, dtype=np.int64), new
         cost = np.where(ok, np.sqrt(d2), 1e6)
