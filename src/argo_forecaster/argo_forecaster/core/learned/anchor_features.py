@@ -69,8 +69,6 @@ class LaneAnchorHParams:
     #: how K modes are picked from the scored proposals (see ``lane_anchor.select_modes``)
     selection: str = "expected_fde"
     augment_mirror: bool = False
-    #: members of the ensemble (independently seeded networks over the same proposals)
-    n_models: int = 1
 
     def __post_init__(self) -> None:
         self.accelerations_mps2 = tuple(float(a) for a in self.accelerations_mps2)

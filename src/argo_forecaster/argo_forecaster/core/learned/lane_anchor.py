@@ -51,7 +51,7 @@ from argo_forecaster.core.learned.mapctx import (
 from argo_forecaster.core.learned.training import FitConfig, FitResult, fit
 from argo_forecaster.core.types import OBS_LEN, PRED_LEN, Forecast, ObservedScene, Sequence
 
-__all__ = ["LaneAnchorEnsemble", "LaneAnchorForecaster", "LaneAnchorHParams", "LaneAnchorNet", "select_modes"]
+__all__ = ["LaneAnchorForecaster", "LaneAnchorHParams", "LaneAnchorNet", "select_modes"]
 
 
 # --- the network ------------------------------------------------------------------------------
@@ -123,29 +123,6 @@ def _target_index(traj: torch.Tensor, valid: torch.Tensor, gt: torch.Tensor) -> 
     return cost.argmin(dim=1)
 
 
-class LaneAnchorEnsemble(nn.Module):
-    """``n_models`` independently trained :class:`LaneAnchorNet` over the same proposals: the
-    proposal probabilities and the refined trajectories are averaged over the members."""
-
-    def __init__(self, hp: LaneAnchorHParams):
-        super().__init__()
-        self.members = nn.ModuleList([LaneAnchorNet(hp) for _ in range(hp.n_models)])
-
-    def forward(self, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(log of the mean probabilities (B, P), mean refined trajectories (B, P, T, 2))."""
-        probs, trajs = [], []
-        for net in self.members:
-            logits, traj = net(b)
-            probs.append(torch.softmax(logits, dim=1))
-            trajs.append(traj)
-        prob = torch.stack(probs).mean(dim=0)
-        return torch.log(prob.clamp_min(1e-30)), torch.stack(trajs).mean(dim=0)
-
-
-def _new_net(hp: LaneAnchorHParams) -> nn.Module:
-    return LaneAnchorNet(hp) if hp.n_models == 1 else LaneAnchorEnsemble(hp)
-
-
 class LaneAnchorForecaster:
     """``best`` (see the module docstring)."""
 
@@ -155,10 +132,8 @@ class LaneAnchorForecaster:
         self, hparams: LaneAnchorHParams | None = None, map_api: CandidateCenterlineMap | None = None
     ):
         self.hparams = hparams or LaneAnchorHParams()
-        if self.hparams.n_models < 1:
-            raise ValueError("n_models must be >= 1")
         self.map_api = map_api
-        self.net = _new_net(self.hparams)
+        self.net = LaneAnchorNet(self.hparams)
         self.net.eval()
 
     def config(self) -> dict[str, Any]:
@@ -214,26 +189,11 @@ class LaneAnchorForecaster:
     def fit_tensors(
         self, tensors: dict[str, torch.Tensor], seed: int = 0, progress: bool = False, num_threads: int = 2
     ) -> FitResult:
-        """Train every member (member i with seed ``seed + i``); the losses are the members' mean."""
-        hp = self.hparams
-        nets, results = [], []
-        for i in range(hp.n_models):
-            torch.manual_seed(seed + i)
-            net = LaneAnchorNet(hp)
-            desc = "best" if hp.n_models == 1 else f"best {i + 1}/{hp.n_models}"
-            results.append(self._fit_one(net, tensors, seed + i, progress, num_threads, desc))
-            nets.append(net)
-        if hp.n_models == 1:
-            self.net = nets[0]
-        else:
-            ens = LaneAnchorEnsemble(hp)
-            ens.members = nn.ModuleList(nets)
-            self.net = ens
-        self.net.eval()
-        losses = np.mean([r.epoch_losses for r in results], axis=0)
-        return FitResult([float(x) for x in losses])
+        torch.manual_seed(seed)
+        self.net = LaneAnchorNet(self.hparams)
+        return self._fit(self.net, tensors, seed, progress, num_threads, "best")
 
-    def _fit_one(
+    def _fit(
         self,
         net: LaneAnchorNet,
         tensors: dict[str, torch.Tensor],
