@@ -187,3 +187,29 @@ def test_duplicate_track_on_a_fragment_is_dropped() -> None:
     box = (4.5, 1.9, 1.6)
     tracks = [track(4, 1.5, 3), track(2, 0.0, 30), track(5, 6.0, 8), track(7, -1.0, 40, misses=2)]
     assert duplicate_tracks(tracks, box).tolist() == [True, False, False, False]
+
+
+def test_young_track_hands_over_to_the_lost_track_it_continues() -> None:
+    """association.reid_young_max_hits: a track born beside a lost track's prediction (a
+    fragment's centre outside the birth-time gate) and confirmed one sweep later inside the gate
+    becomes the lost track again before it is ever reported."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, Tracker
+
+    cfg = TrackerConfig()
+    tracker = Tracker(cfg, None)
+    kf = motion.make_kalman_filter(np.array([-110.0, 1.8]), initial_velocity=np.array([-8.4, 0.0]))
+    kf.P = np.diag([4.0, 4.0, 1.0, 1.0])  # 2 s hidden
+    tracker.lost = [Track(5, kf, 0.8, np.pi, np.zeros((3, 2)), 0, 20, hits=91, misses=19)]
+    young = Track(
+        10, motion.make_kalman_filter(np.array([-111.9, 1.8])), 0.8, np.pi, np.zeros((3, 2)), 1, 20, hits=2
+    )
+    far = Track(
+        11, motion.make_kalman_filter(np.array([-60.0, 1.8])), 0.8, np.pi, np.zeros((3, 2)), 1, 20, hits=2
+    )
+    tracker.tracks = [far, young]
+    tracker._hand_over_young_tracks(2_000_000_000)
+    assert [tr.track_id for tr in tracker.tracks] == [11, 5] and tracker.lost == []
+    assert tracker.tracks[1].misses == 0 and tracker.tracks[1].hits == 93
+    assert abs(tracker.tracks[1].xy[0] + 111.9) < 0.5

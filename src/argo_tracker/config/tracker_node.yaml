@@ -66,7 +66,8 @@ tracker_node:
     association.drop_duplicate_tracks: true
     association.duplicate_overlap: 1.0
     association.reid_max_frames: 90
-    association.reid_min_hits: 3
+    association.reid_min_hits: 2
+    association.reid_young_max_hits: 2
     association.reid_chi2: 9.21
     association.reid_max_gate_m: 15.0
     association.reid_moving_min_speed_mps: 1.0

@@ -113,7 +113,10 @@ class AssociationConfig:
     #: (predicted, not reported) for this many more sweeps; a new detection inside such a track's
     #: gate gets the old id back (0: off).
     reid_max_frames: int = 90
-    reid_min_hits: int = 3
+    reid_min_hits: int = 2
+    #: Late re-identification: a track with 2 .. min(min_hits, this) hits (not reported yet)
+    #: inside a lost track's re-id gate hands over to the lost track (< 2: off).
+    reid_young_max_hits: int = 2
     #: Re-identification gate: squared Mahalanobis distance on the predicted position covariance
     #: (at least ``gate_m`` in metres, never farther than ``reid_max_gate_m``).
     reid_chi2: float = 9.21
@@ -298,6 +301,7 @@ DESCRIPTIONS: dict[str, str] = {
     "association.duplicate_overlap": "duplicate test: the box footprint scaled by this",
     "association.reid_max_frames": "lost tracks stay hidden this many sweeps to get their id back (0 = off)",
     "association.reid_min_hits": "only tracks with at least this many hits are kept for re-identification",
+    "association.reid_young_max_hits": "late re-id: unreported tracks up to this many hits hand over to a lost track (< 2: off)",
     "association.reid_chi2": "re-identification gate: squared Mahalanobis distance on the predicted position",
     "association.reid_max_gate_m": "re-identification never farther than this (m)",
     "association.reid_moving_min_speed_mps": "lost tracks at least this fast are re-identified along their path (m/s)",

@@ -488,6 +488,8 @@ class Tracker:
             self._next_id += 1
         points_yaw = np.r_[points_yaw, dets.points_yaw_rad[new]]
         num_points = np.r_[num_points, dets.num_points[new]]
+        if ac.reid_young_max_hits >= 2 and self.lost:
+            self._hand_over_young_tracks(timestamp_ns)
         timings["motion"] = (time.perf_counter() - t0) * 1e3
 
         # 7. Orientation -------------------------------------------------------------------------
@@ -571,8 +573,59 @@ class Tracker:
 
         Returns the revived detections (their tracks are appended to ``self.tracks``, in order)
         and the detections left to start new tracks."""
+        ok, d2 = self._reid_gate(dets.center_m[new, :2], timestamp_ns)
+        if not ok.any():
+            return np.zeros(0, dtype=np.int64), new
+        cost = np.where(ok, np.sqrt(d2), 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        keep = ok[rows, cols]
+        rows, cols = rows[keep], cols[keep]
+        for li, k in zip(rows, cols):
+            tr, j = self.lost[li], new[k]
+            motion.update(tr.kf, dets.center_m[j, :2], None)
+            tr.z_m = float(dets.center_m[j, 2])
+            tr.last_points_xy = dets.points_xy[j]
+            tr.last_seen_ns = int(timestamp_ns)
+            tr.num_points = int(dets.num_points[j])
+            tr.hits += 1
+            tr.misses = 0
+            self.tracks.append(tr)
+        taken = set(rows.tolist())
+        self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
+        return new[cols], np.delete(new, cols)
+
+    def _hand_over_young_tracks(self, timestamp_ns: int) -> None:
+        """Late re-identification: a track born from a fragment or a shifted centre may have
+        missed the birth-time gate of the lost track it continues. Before its first report (hits
+        up to ``min_hits``), a young observed track inside a lost track's re-id gate hands its
+        measurement to the lost track, which takes its place with the old id."""
         ac = self.config.association
-        xy = dets.center_m[new, :2]
+        young = [
+            k
+            for k, tr in enumerate(self.tracks)
+            if tr.misses == 0 and 2 <= tr.hits <= max(ac.min_hits, 2) and tr.hits <= ac.reid_young_max_hits
+        ]
+        if not young or not self.lost:
+            return
+        ok, d2 = self._reid_gate(np.array([self.tracks[k].xy for k in young]), timestamp_ns)
+        if not ok.any():
+            return
+        rows, cols = linear_sum_assignment(np.where(ok, np.sqrt(d2), 1e6))
+        keep = ok[rows, cols]
+        for li, yi in zip(rows[keep], cols[keep]):
+            old, y = self.lost[li], self.tracks[young[yi]]
+            motion.update(old.kf, y.xy, None)
+            old.z_m, old.last_points_xy, old.num_points = y.z_m, y.last_points_xy, y.num_points
+            old.last_seen_ns = y.last_seen_ns
+            old.hits += y.hits
+            old.misses = 0
+            self.tracks[young[yi]] = old
+        taken = set(rows[keep].tolist())
+        self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
+
+    def _reid_gate(self, xy: NDArrayFloat, timestamp_ns: int) -> tuple[np.ndarray, NDArrayFloat]:
+        """(ok (L, K), squared Mahalanobis distance (L, K)) of K positions vs the lost tracks."""
+        ac = self.config.association
         l_xy = np.array([tr.xy for tr in self.lost])
         diff = xy[None, :, :] - l_xy[:, None, :]  # (L, K, 2)
         cov = np.array([tr.kf.P[:2, :2] + tr.kf.R[:2, :2] for tr in self.lost])
@@ -595,25 +648,7 @@ class Tracker:
             along_ok = along <= (ac.reid_along_fraction * speed * hidden_s)[:, None]
             ok = np.where(moving[:, None], near | ((ok | along_ok) & (lateral <= ac.reid_lateral_gate_m)), ok)
         ok &= dist <= ac.reid_max_gate_m
-        if not ok.any():
-            return np.zeros(0, dtype=np.int64), new
-        cost = np.where(ok, np.sqrt(d2), 1e6)
-        rows, cols = linear_sum_assignment(cost)
-        keep = ok[rows, cols]
-        rows, cols = rows[keep], cols[keep]
-        for li, k in zip(rows, cols):
-            tr, j = self.lost[li], new[k]
-            motion.update(tr.kf, dets.center_m[j, :2], None)
-            tr.z_m = float(dets.center_m[j, 2])
-            tr.last_points_xy = dets.points_xy[j]
-            tr.last_seen_ns = int(timestamp_ns)
-            tr.num_points = int(dets.num_points[j])
-            tr.hits += 1
-            tr.misses = 0
-            self.tracks.append(tr)
-        taken = set(rows.tolist())
-        self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
-        return new[cols], np.delete(new, cols)
+        return ok, d2
 
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
