@@ -7,7 +7,9 @@
   the curvilinear (a, o) transform of the observed points along every candidate — what the map
   methods need per sequence (the issue's target: <= 5 ms; the public baseline code ~0.66 s);
 - inference: one ``predict(scene, K=6)`` per agent, after the method is fitted (the issue's
-  target for nn_map_prune / best: <= 2 ms).
+  target for nn_map_prune / best: <= 2 ms); for methods that batch (``best``, the LSTMs) also
+  ``predict_batch`` of ``--batch`` agents per call, as the node forecasts the tracks of a tick
+  (on a freshly loaded map, so the lane-graph memo starts empty).
 
 Figures are wall-clock and thread-CPU medians and means over the first ``--n`` sequences of the ``val`` split,
 single process. Prints one line per figure.
@@ -59,6 +61,7 @@ def main() -> None:
     p.add_argument("--map", type=Path, default=root / "av1" / "maps" / "centerlines" if root else None)
     p.add_argument("--n", type=int, default=200)
     p.add_argument("--k", type=int, default=6)
+    p.add_argument("--batch", type=int, default=32, help="agents per predict_batch call (a tick's tracks)")
     p.add_argument("--models", type=Path, default=Path("models"))
     p.add_argument(
         "--methods",
@@ -102,6 +105,18 @@ def main() -> None:
                 f.predict(s.scene, args.k)
             times.append(t.elapsed)
         _stats(f"inference {name} (K={args.k}, fit {fit_s:.1f} s)", times, "agents")
+        batch_fn = getattr(f, "predict_batch", None)
+        if batch_fn is not None:  # the node forecasts every track of a tick in one call
+            f = get_forecaster(name, map=load_map(args.map), models_dir=args.models, train_data=args.data)
+            batch_fn = f.predict_batch
+            with _Timer() as t:
+                for i in range(0, len(seqs), args.batch):
+                    batch_fn([s.scene for s in seqs[i : i + args.batch]], args.k)
+            wall, cpu = (1000.0 * x / len(seqs) for x in t.elapsed)
+            label = f"inference {name} batched ({args.batch} agents per call)"
+            print(f"{label:<44} wall {wall:7.3f} ms | cpu {cpu:7.3f} ms per agent (fresh map: no memo)")
+            record("forecaster", f"{label}: wall", wall, "ms", "per agent")
+            record("forecaster", f"{label}: CPU", cpu, "ms", "per agent")
 
 
 if __name__ == "__main__":
