@@ -34,6 +34,14 @@ class Detections:
         return len(self.center_m)
 
 
+def _sorted_groups(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ids, starts, counts) of the runs of a sorted label array (``np.unique`` without its sort)."""
+    if len(lab) == 0:
+        return lab[:0], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    return lab[starts], starts, np.diff(np.r_[starts, len(lab)])
+
+
 def _rank_pair(values: NDArrayFloat, pct: float) -> tuple[float, float]:
     """The (100 - pct)th and pct-th percentiles by nearest rank (np.partition: no full sort)."""
     n = len(values)
@@ -109,7 +117,8 @@ def drop_tall_segments(
     tj = np.floor(np.asarray(tall_xy) / cell_m).astype(np.int64)
     key = ij[:, 0] * 4_000_037 + ij[:, 1]
     tkey = np.unique(tj[:, 0] * 4_000_037 + tj[:, 1])
-    tall = np.isin(key, tkey, assume_unique=False)
+    pos = np.minimum(np.searchsorted(tkey, key), len(tkey) - 1)  # tkey sorted: binary search
+    tall = tkey[pos] == key
     lab = labels[sel]
     n = int(lab.max()) + 1
     frac = np.bincount(lab, weights=tall.astype(np.float64), minlength=n) / np.maximum(
@@ -135,7 +144,7 @@ def merge_fragments(
     pts = np.asarray(xy)[sel, :2]
     order = np.argsort(lab, kind="stable")
     lab, pts = lab[order], pts[order]
-    seg_ids, starts = np.unique(lab, return_index=True)
+    seg_ids, starts, _ = _sorted_groups(lab)
     if len(seg_ids) < 2:
         return labels
     lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
@@ -199,7 +208,7 @@ def merge_fragments_in_boxes(
     pts = np.asarray(xy)[sel, :2]
     order = np.argsort(lab, kind="stable")
     lab, pts = lab[order], pts[order]
-    seg_ids, starts = np.unique(lab, return_index=True)
+    seg_ids, starts, _ = _sorted_groups(lab)
     if len(seg_ids) < 2:
         return labels
     lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
@@ -255,7 +264,7 @@ def detect_vehicles(
     order = np.argsort(lab, kind="stable")
     lab, pts = lab[order], pts[order]
     gnd = None if ground_height is None else np.asarray(ground_height)[sel][order]
-    seg_ids, starts, counts = np.unique(lab, return_index=True, return_counts=True)
+    seg_ids, starts, counts = _sorted_groups(lab)
     x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
     xmin, xmax = np.minimum.reduceat(x, starts), np.maximum.reduceat(x, starts)
     ymin, ymax = np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)

@@ -63,34 +63,41 @@ def icp_2d_batch(
         if init_translation is None
         else np.asarray(init_translation, dtype=np.float64).copy()
     )
+    # Component arrays (K, n): every operation below is one pass over a small dense block.
+    sx, sy = src[..., 0], src[..., 1]
+    dx, dy = dst[..., 0], dst[..., 1]
+    pad_far = np.where(dst_ok, 0.0, 1e12)[:, None, :]  # padded targets are never nearest
+    rows = np.arange(k_n)[:, None]
+    cols = np.arange(src.shape[1])[None, :]
+    w_ok = src_ok.astype(np.float64)
     inl = np.zeros(src_ok.shape, dtype=bool)
-    d_min = np.zeros(src_ok.shape)
-    dst_t = dst.transpose(0, 2, 1).copy()
-    dst_sq = np.where(dst_ok, (dst * dst).sum(-1), 1e12)
+    d_min2 = np.zeros(src_ok.shape)
     for it in range(iterations):
-        c, s = np.cos(yaw), np.sin(yaw)
-        rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (K, 2, 2)
-        moved = np.einsum("kij,knj->kni", rot, src) + t[:, None, :]
-        # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b as one batched matmul; padded targets are pushed away.
-        d2 = (moved * moved).sum(-1)[:, :, None] + dst_sq[:, None, :] - 2.0 * np.matmul(moved, dst_t)
+        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        mx = c * sx - s * sy + t[:, :1]
+        my = s * sx + c * sy + t[:, 1:]
+        ex = mx[:, :, None] - dx[:, None, :]
+        ey = my[:, :, None] - dy[:, None, :]
+        d2 = ex * ex
+        d2 += ey * ey
+        d2 += pad_far
         nn = np.argmin(d2, axis=2)
-        d_min = np.sqrt(np.maximum(np.take_along_axis(d2, nn[..., None], axis=2)[..., 0], 0.0))
+        d_min2 = d2[rows, cols, nn]
         # Shrink the correspondence radius over the iterations (coarse to fine).
         radius = max_correspondence_m * (2.0 if it < iterations // 2 else 1.0)
-        inl = src_ok & (d_min <= radius)
-        matched = np.take_along_axis(dst, nn[..., None].repeat(2, axis=2), axis=1)
-        w = inl.astype(np.float64)
+        inl = d_min2 <= radius * radius
+        inl &= src_ok
+        w = inl * w_ok
         wsum = np.maximum(w.sum(1), 1e-9)
-        mu_s = (src * w[..., None]).sum(1) / wsum[:, None]
-        mu_d = (matched * w[..., None]).sum(1) / wsum[:, None]
-        a = (src - mu_s[:, None]) * w[..., None]
-        b = matched - mu_d[:, None]
+        qx, qy = dx[rows, nn], dy[rows, nn]  # matched targets
+        mu_sx, mu_sy = (w * sx).sum(1) / wsum, (w * sy).sum(1) / wsum
+        mu_dx, mu_dy = (w * qx).sum(1) / wsum, (w * qy).sum(1) / wsum
+        ax, ay = (sx - mu_sx[:, None]) * w, (sy - mu_sy[:, None]) * w
+        bx, by = qx - mu_dx[:, None], qy - mu_dy[:, None]
         # 2D Kabsch: yaw = atan2(sum(a x b), sum(a . b)).
-        cross = (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]).sum(1)
-        dot = (a * b).sum(-1).sum(1)
-        new_yaw = np.arctan2(cross, dot)
-        c, s = np.cos(new_yaw), np.sin(new_yaw)
-        new_t = mu_d - np.stack([c * mu_s[:, 0] - s * mu_s[:, 1], s * mu_s[:, 0] + c * mu_s[:, 1]], -1)
+        new_yaw = np.arctan2((ax * by - ay * bx).sum(1), (ax * bx + ay * by).sum(1))
+        cn, sn = np.cos(new_yaw), np.sin(new_yaw)
+        new_t = np.stack([mu_dx - (cn * mu_sx - sn * mu_sy), mu_dy - (sn * mu_sx + cn * mu_sy)], -1)
         enough = inl.sum(1) >= 3
         new_yaw = np.where(enough, new_yaw, yaw)
         new_t = np.where(enough[:, None], new_t, t)
@@ -98,6 +105,7 @@ def icp_2d_batch(
         yaw, t = new_yaw, new_t
         if it >= iterations // 2 and step < 1e-3:  # converged (and already on the fine radius)
             break
+    d_min = np.sqrt(np.maximum(d_min2, 0.0))
     n_in = inl.sum(1)
     rmse = np.where(n_in > 0, np.sqrt((np.where(inl, d_min, 0.0) ** 2).sum(1) / np.maximum(n_in, 1)), np.inf)
     frac = n_in / np.maximum(src_ok.sum(1), 1)

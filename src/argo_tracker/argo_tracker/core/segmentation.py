@@ -35,7 +35,9 @@ def voxelize_bev(xy: NDArrayFloat, voxel_size_m: float) -> tuple[np.ndarray, np.
     height = int(rel[:, 0].max()) + 1
     width = int(rel[:, 1].max()) + 1
     key = rel[:, 0] * width + rel[:, 1]
-    if height * width <= _DENSE_LIMIT:  # O(N + cells), no sort
+    # Dense hashing is O(N + cells): worth it while the grid is not much larger than the cloud
+    # (a sparse sweep spread over 160 m x 130 m is faster sorted).
+    if height * width <= min(_DENSE_LIMIT, 16 * len(ij)):
         counts_full = np.bincount(key, minlength=height * width)
         uniq = np.flatnonzero(counts_full)
         lut = np.empty(height * width, dtype=np.int64)

@@ -180,19 +180,16 @@ def duplicate_tracks(
     )
     np.fill_diagonal(inside, False)
     inside &= observed[:, None] & observed[None, :]
+    if not inside.any():
+        return np.zeros(n, dtype=bool)
     order = sorted(range(n), key=lambda k: (-tracks[k].hits, tracks[k].track_id))
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
     dropped = np.zeros(n, dtype=bool)
     for i in order:
         if not dropped[i]:
-            dropped |= inside[i] & (np.arange(n) != i) & ~_stronger(i, order, n)
+            dropped |= inside[i] & (rank > rank[i])
     return dropped
-
-
-def _stronger(i: int, order: list[int], n: int) -> np.ndarray:
-    """(n,) bool: the tracks ranked before ``i`` in ``order`` (and ``i`` itself)."""
-    out = np.zeros(n, dtype=bool)
-    out[order[: order.index(i) + 1]] = True
-    return out
 
 
 def _centroids(clouds: list[NDArrayFloat]) -> NDArrayFloat:
