@@ -5,7 +5,9 @@ Proposals: for each of up to ``n_candidates`` map candidate centerlines, plus tw
 the last second), ``n_profiles`` longitudinal speed profiles in that lane's curvilinear (a, o)
 frame: constant acceleration from the agent's current along-lane speed (speed floored at 0,
 i.e. the agent may stop), the lateral offset decaying towards the lane centre. They are
-evaluated at the sequence's own future timestamps (irregular in about half the CSVs).
+evaluated at the sequence's own future timestamps (irregular in about half the CSVs). The
+inputs are built by :mod:`.anchor_features`, vectorised over a batch of scenes (the node
+forecasts all tracks of a tick in one call; the map's candidates are asked once per city).
 
 Model (~0.2 M parameters, CPU): MLP encoders of the agent history (agent-centric frame: last
 observed point at the origin, heading on +x), of the nearest neighbours (max-pooled) and of
