@@ -35,7 +35,7 @@ from argo_forecaster.core.data import load_split
 from argo_forecaster.core.learned import LEARNED_METHOD_NAMES, load_learned_forecaster
 from argo_forecaster.core.learned.anchor_features import batch_features
 from argo_forecaster.core.learned.lane_anchor import select_modes_batch
-from argo_forecaster.core.learned.mapctx import candidate_centerlines
+from argo_forecaster.core.learned.mapctx import candidate_centerlines_batch
 from argo_forecaster.core.metrics import aggregate, score_forecast
 from argo_forecaster.core.registry import driveable_fn
 
@@ -55,9 +55,7 @@ def _med_ms(xs: list[float]) -> float:
 def _best_parts(f, map_api, scenes) -> dict[str, float]:  # type: ignore[no-untyped-def]
     """Thread-CPU ms per agent of best's four stages, over ``scenes`` forecast as one batch
     (what the node does with the tracks of one tick)."""
-    lines, _, c1 = _timed(
-        lambda: [candidate_centerlines(map_api, sc, f.hparams.n_candidates) for sc in scenes]
-    )
+    lines, _, c1 = _timed(candidate_centerlines_batch, map_api, scenes, f.hparams.n_candidates)
     feats, _, c2 = _timed(batch_features, scenes, lines, f.hparams)
     (prob, traj), _, c3 = _timed(f._decode, feats)
     _, _, c4 = _timed(select_modes_batch, traj, prob, 6, f.hparams.nms_distance_m)

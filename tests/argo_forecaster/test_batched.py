@@ -50,12 +50,12 @@ def test_windowed_projection_equals_the_full_one_inside_the_window_and_keeps_the
     o_full = np.stack([to_frenet(xy[i], ln)[1] for i, ln in enumerate(lines)])
     a_ref = a_full[:, -1]
     a, o = batch.to_frenet_near(xy, a_ref, back_m=np.array([45.0, 45.0]), ahead_m=20.0)
-    np.testing.assert_allclose(a, a_full, atol=1e-9)
-    np.testing.assert_allclose(o, o_full, atol=1e-9)
+    np.testing.assert_allclose(a, a_full, atol=1e-4)  # the windowed search runs in float32
+    np.testing.assert_allclose(o, o_full, atol=1e-4)
     # before the first vertex (x = -100): the first segment still extends to infinity
     far = np.stack([np.stack([np.linspace(-130.0, -110.0, 5), np.zeros(5)], 1)] * 2)
     a2, _ = batch.to_frenet_near(far, np.array([-10.0, -10.0]), back_m=40.0, ahead_m=5.0)
-    np.testing.assert_allclose(a2, np.tile(np.linspace(-30.0, -10.0, 5), (2, 1)), atol=1e-9)
+    np.testing.assert_allclose(a2, np.tile(np.linspace(-30.0, -10.0, 5), (2, 1)), atol=1e-4)
 
 
 def test_select_modes_batch_equals_per_scene_selection() -> None:

@@ -76,19 +76,14 @@ def _expand(
     hit = memo.get(key)
     if hit is not None:
         return list(hit)
-    lanes = city_map.lane_segments
+    links = _links(city_map, backward)
     length_of = city_map._length_of
     done: list[list[int]] = []
     frontier: list[tuple[list[int], float]] = [([start], 0.0)]
     while frontier:
         nxt: list[tuple[list[int], float]] = []
         for k, (path, dist) in enumerate(frontier):
-            last = lanes[path[-1]]
-            children = [
-                c
-                for c in (last.predecessors if backward else last.successors)
-                if c in lanes and c not in path
-            ]
+            children = [c for c in links[path[-1]] if c not in path]
             if dist >= threshold_m or not children:
                 done.append(path)
                 continue
@@ -102,6 +97,11 @@ def _expand(
         memo.clear()
     memo[key] = done
     return list(done)
+
+
+def _links(city_map: CityMap, backward: bool) -> dict[int, list[int]]:
+    """Each lane's successors (predecessors when ``backward``) that exist in the map."""
+    return city_map.predecessors_in_map if backward else city_map.successors_in_map
 
 
 def lane_sequence_centerline(city_map: CityMap, lane_ids: list[int]) -> NDArrayFloat:

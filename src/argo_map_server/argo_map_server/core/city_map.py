@@ -70,6 +70,9 @@ class CityMap:
     _expansions: dict[tuple[int, float, int, bool], list[list[int]]] = field(
         default_factory=dict, init=False, repr=False
     )
+    #: each lane's successors / predecessors that exist in the map (the lane-graph search)
+    successors_in_map: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
+    predecessors_in_map: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
     #: optional (centerline points, counts, polygon points, counts) already concatenated in lane order
     flat_geometry: InitVar[tuple[NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayInt] | None] = None
 
@@ -84,6 +87,14 @@ class CityMap:
     ) -> None:
         lanes = list(self.lane_segments.values())
         self._expansions.clear()
+        self.successors_in_map = {
+            lid: [c for c in ls.successors if c in self.lane_segments]
+            for lid, ls in self.lane_segments.items()
+        }
+        self.predecessors_in_map = {
+            lid: [c for c in ls.predecessors if c in self.lane_segments]
+            for lid, ls in self.lane_segments.items()
+        }
         self.lane_ids: NDArrayInt = np.array([ls.id for ls in lanes], dtype=np.int64)
         self._row_of = {int(i): r for r, i in enumerate(self.lane_ids)}
         if not lanes:

@@ -236,23 +236,25 @@ class PolylineBatch:
         use = (j_lo[:, None] + np.arange(width)[None, :]) <= j_hi[:, None]
         li = np.arange(n_lines)[:, None]
         p0, u, seg_len = self.pts[li, idx], self.u[li, idx], self.seg_len[li, idx]
-        lo = np.where(idx == 0, -np.inf, 0.0)
-        hi = np.where(idx == last[:, None], np.inf, seg_len)
+        f32 = np.float32  # the window is local (metres to a few hundred): float32 is ample here
+        lo = np.where(idx == 0, -np.inf, 0.0).astype(f32)[:, None, :]
+        hi = np.where(idx == last[:, None], np.inf, seg_len).astype(f32)[:, None, :]
+        unused = np.where(use, 0.0, np.inf).astype(f32)[:, None, :]
         # component-wise (faster than einsum over a trailing axis of 2)
-        rx = xy[:, :, None, 0] - p0[:, None, :, 0]  # (L, N, W)
-        ry = xy[:, :, None, 1] - p0[:, None, :, 1]
-        ux, uy = u[:, None, :, 0], u[:, None, :, 1]
-        tc = np.clip(rx * ux + ry * uy, lo[:, None, :], hi[:, None, :])
+        xy32, p032, u32 = xy.astype(f32), p0.astype(f32), u.astype(f32)
+        rx = xy32[:, :, None, 0] - p032[:, None, :, 0]  # (L, N, W)
+        ry = xy32[:, :, None, 1] - p032[:, None, :, 1]
+        ux, uy = u32[:, None, :, 0], u32[:, None, :, 1]
+        tc = np.minimum(np.maximum(rx * ux + ry * uy, lo), hi)
         fx, fy = rx - tc * ux, ry - tc * uy
-        d2 = fx * fx + fy * fy
-        d2 = np.where(use[:, None, :], d2, np.inf)
+        d2 = fx * fx + fy * fy + unused
         w = np.argmin(d2, axis=2)  # (L, N) window position
         ni = np.arange(xy.shape[1])[None, :]
         j = idx[li, w]
-        a = self.cum[li, j] + tc[li, ni, w]
+        a = self.cum[li, j] + tc[li, ni, w].astype(np.float64)
         uj = u[li, w]
         cross = uj[..., 0] * ry[li, ni, w] - uj[..., 1] * rx[li, ni, w]
-        return a, np.sign(cross) * np.sqrt(d2[li, ni, w])
+        return a, np.sign(cross) * np.sqrt(d2[li, ni, w].astype(np.float64))
 
     def point_and_tangent_at(self, a: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
         """Positions and unit tangents (L, Q, 2) at arc lengths ``a`` (L, Q) of each polyline."""

@@ -316,16 +316,16 @@ def select_modes_batch(
     valid = prob > 0
     n_valid = valid.sum(axis=1)
     p = np.where(valid, prob, 0.0)
-    p = p / np.maximum(p.sum(axis=1, keepdims=True), 1e-300)
-    ends = traj[:, :, -1]
-    d = np.linalg.norm(ends[:, :, None, :] - ends[:, None, :, :], axis=-1)  # (B, P, P)
+    p = (p / np.maximum(p.sum(axis=1, keepdims=True), 1e-300)).astype(np.float32)
+    ends = traj[:, :, -1].astype(np.float32)
+    d = np.sqrt(((ends[:, :, None, :] - ends[:, None, :, :]) ** 2).sum(axis=-1))  # (B, P, P)
     rows = np.arange(bsz)
-    current = np.full((bsz, n_prop), np.inf)
+    current = np.full((bsz, n_prop), np.inf, dtype=np.float32)
     blocked = ~valid
     k_max = int(min(k, n_valid.max(initial=0)))
     kept = np.zeros((bsz, k_max), dtype=np.int64)
     for step in range(k_max):
-        cost = (np.minimum(current[:, :, None], d) * p[:, :, None]).sum(axis=1)  # per candidate j
+        cost = np.einsum("bi,bij->bj", p, np.minimum(current[:, :, None], d))  # per candidate j
         cost[blocked] = np.inf
         j = np.argmin(cost, axis=1)
         kept[:, step] = j
