@@ -17,6 +17,10 @@ single process. Prints one line per figure.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import argparse
 import statistics
 import time
@@ -69,6 +73,9 @@ def main() -> None:
         default=["const_vel", "nn", "nn_map_prune", "nn_map_prior_1g", "nn_map_prior_mg", "best"],
     )
     args = p.parse_args()
+    import torch
+
+    torch.set_num_threads(1)  # as the node (torch_threads) and argo-eval-forecasting
     if args.data is None or args.map is None:
         raise SystemExit("no data: pass --data and --map (or set ARGOVERSE_DATA)")
     seqs = load_split(args.data, "val")[: args.n]

@@ -17,10 +17,13 @@ writes ``{"methods": {NAME: <that object> | {"error": why}}}`` and prints Table 
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # idle torch workers must not spin (see the node)
+
 import argparse
 import json
 import multiprocessing as mp
-import os
 import sys
 import time
 import warnings
@@ -111,7 +114,7 @@ def evaluate_method(
             pool.close()
             pool.join()
     else:
-        _CTX["forecaster"] = _build(_CTX)
+        _init_worker()  # one torch thread, as in the workers
         results = []
         for i in range(n):
             results.append(_score_one(i))

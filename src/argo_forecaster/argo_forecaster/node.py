@@ -14,6 +14,12 @@ The map: a local ``map_path`` (``ArgoverseMap.load``), or else the map server's 
 
 from __future__ import annotations
 
+import os
+
+# torch's OpenMP workers spin while idle by default: on a machine shared with the tracker and
+# the player that costs the other nodes their cores (set before torch is first imported)
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import sys
 import threading
 import time
@@ -37,7 +43,7 @@ from argo_forecaster.conversions import (
     tracked_objects_to_arrays,
 )
 from argo_forecaster.core.live import VEHICLE_CLASSES, LiveConfig, TrackHistories, TransformBuffer
-from argo_forecaster.core.registry import MAP_METHODS, get_forecaster
+from argo_forecaster.core.registry import LEARNED_METHODS, MAP_METHODS, get_forecaster
 from argo_forecaster.core.types import TIME_STEP_S
 from argo_forecaster.errors import ForecasterError
 from argo_msgs.msg import ForecastArray, TrackedObjectArray
@@ -59,6 +65,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "city_name": ("", "city of the tracks (PIT, MIA); empty: the local map's only city"),
     "train_data": ("", "training CSV dir of the NN methods (train split); empty: the real dev data"),
     "models_dir": ("models", "trained learned methods (make models)"),
+    "torch_threads": (1, "CPU threads for the learned methods' inference (torch.set_num_threads)"),
     "map_frame": ("map", "frame the histories and forecasts are kept in"),
     "history_s": (2.0, "history kept per track (s)"),
     "min_history_points": (5, "forecast only tracks with at least this many points"),
@@ -255,12 +262,17 @@ class ForecasterNode(Node):
         )
 
     def _build_forecaster(self) -> Any:
-        return get_forecaster(
+        forecaster = get_forecaster(
             self.method,
             map=self.map_api,
             models_dir=str(self.p["models_dir"]),
             train_data=str(self.p["train_data"]) or None,
         )
+        if self.method in LEARNED_METHODS:
+            import torch
+
+            torch.set_num_threads(max(1, int(self.p["torch_threads"])))
+        return forecaster
 
     def _on_tf(self, msg: TFMessage) -> None:
         for t in msg.transforms:

@@ -25,6 +25,7 @@ forecaster_node:
     train_data: ""
     # trained learned methods (make models)
     models_dir: "models"
+    torch_threads: 1
     # frame the histories and forecasts are kept in
     map_frame: "map"
     # history kept per track (s)
