@@ -338,6 +338,7 @@ class ForecasterNode(Node):
             if pool is not None:  # nn_map_prune: one driveable-area request for every agent's pool
                 sets = [pool(sc, self.k)[0].reshape(-1, 2) for _, sc, _, _, _ in scenes]
                 self.service_map.prefetch_driveable(sets, self.city_name)
+        t_map = time.perf_counter()
         forecasts = self._forecast_all([sc for _, sc, _, _, _ in scenes])
         out = []
         for (tid, _, z, oid, label), fc in zip(scenes, forecasts, strict=True):
@@ -346,6 +347,11 @@ class ForecasterNode(Node):
                 continue
             out.append(forecast_to_msg(tid, oid, label, fc.top_k(self.k), z, TIME_STEP_S))
         self.last_forecast_ms = (time.perf_counter() - t0) * 1000.0
+        self.get_logger().info(
+            f"{len(out)} of {len(scenes)} tracks forecast in {self.last_forecast_ms:.0f} ms "
+            f"(map {1000.0 * (t_map - t0):.0f} ms)",
+            throttle_duration_sec=5.0,
+        )
         msg = forecast_array_msg(newest_ns, self.tf.parent, self.method, out)
         self.pub.publish(msg)
         self.markers.publish(forecasts_to_markers(msg))
