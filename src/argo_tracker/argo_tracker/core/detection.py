@@ -42,6 +42,32 @@ def _sorted_groups(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return lab[starts], starts, np.diff(np.r_[starts, len(lab)])
 
 
+@dataclass
+class _SegmentBoxes:
+    """The labelled points sorted by segment, with each segment's point range and BEV box centre."""
+
+    sel: np.ndarray  # (N,) labelled points
+    pts: NDArrayFloat  # (M, 2) their xy, sorted by label
+    seg_ids: np.ndarray  # (S,)
+    starts: np.ndarray  # (S,) first sorted point of each segment
+    ends: np.ndarray  # (S,) one past its last
+    centres: NDArrayFloat  # (S, 2) bounding-box centres
+
+
+def _segment_boxes(xy: NDArrayFloat, labels: np.ndarray) -> _SegmentBoxes:
+    sel = labels >= 0
+    lab = labels[sel]
+    pts = np.asarray(xy)[sel, :2]
+    order = np.argsort(lab, kind="stable")
+    lab, pts = lab[order], pts[order]
+    seg_ids, starts, _ = _sorted_groups(lab)
+    if len(seg_ids) == 0:
+        return _SegmentBoxes(sel, pts, seg_ids, starts, starts, np.zeros((0, 2)))
+    lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
+    hi = np.stack([np.maximum.reduceat(pts[:, 0], starts), np.maximum.reduceat(pts[:, 1], starts)], 1)
+    return _SegmentBoxes(sel, pts, seg_ids, starts, np.r_[starts[1:], len(lab)], 0.5 * (lo + hi))
+
+
 def _rank_pair(values: NDArrayFloat, pct: float) -> tuple[float, float]:
     """The (100 - pct)th and pct-th percentiles by nearest rank (np.partition: no full sort)."""
     n = len(values)
@@ -137,24 +163,16 @@ def merge_fragments(
     union still fits a vehicle (min-area rectangle within the length / width gates); pairs are
     tried nearest first, through a union-find over segment ids.
     """
-    sel = labels >= 0
-    if merge_distance_m <= 0 or not np.any(sel):
+    if merge_distance_m <= 0 or not np.any(labels >= 0):
         return labels
-    lab = labels[sel]
-    pts = np.asarray(xy)[sel, :2]
-    order = np.argsort(lab, kind="stable")
-    lab, pts = lab[order], pts[order]
-    seg_ids, starts, _ = _sorted_groups(lab)
+    sb = _segment_boxes(xy, labels)
+    sel, pts, seg_ids, starts, ends, centres = sb.sel, sb.pts, sb.seg_ids, sb.starts, sb.ends, sb.centres
     if len(seg_ids) < 2:
         return labels
-    lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
-    hi = np.stack([np.maximum.reduceat(pts[:, 0], starts), np.maximum.reduceat(pts[:, 1], starts)], 1)
-    centres = 0.5 * (lo + hi)
     pairs = cKDTree(centres).query_pairs(merge_distance_m, output_type="ndarray")
     if len(pairs) == 0:
         return labels
     d = np.hypot(*(centres[pairs[:, 0]] - centres[pairs[:, 1]]).T)
-    ends = np.r_[starts[1:], len(lab)]
     parent = np.arange(len(seg_ids))
     members: dict[int, list[int]] = {i: [i] for i in range(len(seg_ids))}
 
@@ -200,20 +218,13 @@ def merge_fragments_in_boxes(
     within ``max_length_m`` x ``max_width_m``). Segment statistics are vectorised; the loop runs
     over the few boxes holding two or more pieces.
     """
-    sel = labels >= 0
     t_xy = np.asarray(box_xy, dtype=np.float64).reshape(-1, 2)
-    if not np.any(sel) or len(t_xy) == 0:
+    if not np.any(labels >= 0) or len(t_xy) == 0:
         return labels
-    lab = labels[sel]
-    pts = np.asarray(xy)[sel, :2]
-    order = np.argsort(lab, kind="stable")
-    lab, pts = lab[order], pts[order]
-    seg_ids, starts, _ = _sorted_groups(lab)
+    sb = _segment_boxes(xy, labels)
+    sel, pts, seg_ids, starts, ends, centres = sb.sel, sb.pts, sb.seg_ids, sb.starts, sb.ends, sb.centres
     if len(seg_ids) < 2:
         return labels
-    lo = np.stack([np.minimum.reduceat(pts[:, 0], starts), np.minimum.reduceat(pts[:, 1], starts)], 1)
-    hi = np.stack([np.maximum.reduceat(pts[:, 0], starts), np.maximum.reduceat(pts[:, 1], starts)], 1)
-    centres = 0.5 * (lo + hi)
     d = centres[:, None, :] - t_xy[None, :, :]  # (S, T, 2)
     c, s = np.cos(box_yaw_rad), np.sin(box_yaw_rad)
     along = d[..., 0] * c + d[..., 1] * s
@@ -225,7 +236,6 @@ def merge_fragments_in_boxes(
     dist = np.where(inside, np.hypot(d[..., 0], d[..., 1]), np.inf)
     owner = np.where(inside.any(axis=1), np.argmin(dist, axis=1), -1)  # (S,) nearest box
     counts = np.bincount(owner[owner >= 0], minlength=len(t_xy))
-    ends = np.r_[starts[1:], len(lab)]
     remap = np.arange(int(labels.max()) + 1)
     changed = False
     for t in np.flatnonzero(counts >= 2):
