@@ -348,3 +348,39 @@ def test_fed_by_the_real_log_player_looping(argoverse_data: Path, ros_node) -> N
         spinner.close()
         player.destroy_node()
         node.destroy_node()
+
+
+def test_one_bad_track_does_not_take_the_batch_down(rclpy_session) -> None:
+    """A method that batches is asked once per tick; when the batch fails the tracks are
+    forecast one by one, and only the track that fails itself is reported as failed."""
+    from argo_forecaster.core.types import Forecast, ObservedScene, Track
+
+    node = make_node(method="const_vel", k=1)
+    try:
+        calls = {"batch": 0, "one": 0}
+
+        class Batching:
+            def predict_batch(self, scenes, k):
+                calls["batch"] += 1
+                if any(sc.seq_id == "bad" for sc in scenes):
+                    raise ValueError("bad track in the batch")
+                return [self.predict(sc, k) for sc in scenes]
+
+            def predict(self, scene, k):
+                calls["one"] += 1
+                if scene.seq_id == "bad":
+                    raise ValueError("bad track")
+                return Forecast(np.zeros((k, 30, 2)), np.ones(k) / k)
+
+        def scene(name: str) -> ObservedScene:
+            t = np.arange(20) * 0.1
+            return ObservedScene(name, "PIT", Track(name, "VEHICLE", t, np.stack([t, t], 1)))
+
+        node.forecaster = Batching()
+        good = node._forecast_all([scene("a"), scene("b")])
+        assert calls == {"batch": 1, "one": 2} and all(isinstance(f, Forecast) for f in good)
+        mixed = node._forecast_all([scene("a"), scene("bad"), scene("c")])
+        assert calls["batch"] == 2
+        assert [type(f).__name__ for f in mixed] == ["Forecast", "ValueError", "Forecast"]
+    finally:
+        node.destroy_node()
