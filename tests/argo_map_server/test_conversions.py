@@ -81,3 +81,19 @@ def test_image_round_trip() -> None:
     msg = conv.rgb_image_msg(img, Header())
     assert msg.step == 3 * msg.width
     np.testing.assert_array_equal(conv.image_msg_to_array(msg), img)
+
+
+def test_centerline_round_trip_through_serialisation() -> None:
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from argo_msgs.srv import GetCandidateCenterlines
+
+    rng = np.random.default_rng(0)
+    lines = [rng.uniform(-5e3, 5e3, (n, 2)) for n in (2, 150, 317)]
+    resp = GetCandidateCenterlines.Response()
+    resp.candidates = [conv.centerline_to_msg([i, 40 + i], xy) for i, xy in enumerate(lines)]
+    back = deserialize_message(serialize_message(resp), GetCandidateCenterlines.Response)
+    for i, (xy, msg) in enumerate(zip(lines, back.candidates, strict=True)):
+        np.testing.assert_array_equal(conv.centerline_from_msg(msg), xy)  # float64: exact
+        assert list(msg.lane_ids) == [i, 40 + i]
+    assert conv.centerline_from_msg(conv.centerline_to_msg([], np.zeros((0, 2)))).shape == (0, 2)

@@ -11,7 +11,6 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from geometry_msgs.msg import Point
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
@@ -201,7 +200,7 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node,
             d = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-6)
             line = [p0 - 50 * d, p0 + 200 * d]
             resp.candidates.append(
-                Centerline(lane_ids=[j], points=[Point(x=float(q[0]), y=float(q[1])) for q in line])
+                Centerline(lane_ids=[j], x=[float(q[0]) for q in line], y=[float(q[1]) for q in line])
             )
         resp.offsets = list(range(len(offs)))
         resp.valid = [True] * (len(offs) - 1)

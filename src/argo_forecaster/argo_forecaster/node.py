@@ -46,6 +46,7 @@ from argo_forecaster.core.live import VEHICLE_CLASSES, LiveConfig, TrackHistorie
 from argo_forecaster.core.registry import LEARNED_METHODS, MAP_METHODS, get_forecaster
 from argo_forecaster.core.types import TIME_STEP_S
 from argo_forecaster.errors import ForecasterError
+from argo_map_server.conversions import centerline_from_msg
 from argo_msgs.msg import ForecastArray, TrackedObjectArray
 from argo_msgs.srv import FilterPoints, GetCandidateCenterlines
 
@@ -140,10 +141,9 @@ class ServiceMap:
         for j, traj in enumerate(trajs):
             if resp.valid and not resp.valid[j]:
                 continue
-            lines = []
-            for c in resp.candidates[resp.offsets[j] : resp.offsets[j + 1]]:
-                lines.append(np.array([[p.x, p.y] for p in c.points], dtype=np.float64).reshape(-1, 2))
-            self._cache[self._key(traj)] = lines
+            self._cache[self._key(traj)] = [
+                centerline_from_msg(c) for c in resp.candidates[resp.offsets[j] : resp.offsets[j + 1]]
+            ]
 
     def get_candidate_centerlines_for_traj(
         self, traj_xy: np.ndarray, max_candidates: int = 6, city_name: str | None = None, **_: Any

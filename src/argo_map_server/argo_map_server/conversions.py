@@ -81,9 +81,16 @@ def msg_to_lane_segment(msg: LaneSegmentMsg) -> LaneSegment:
 
 def centerline_to_msg(lane_ids: list[int], xy: np.ndarray) -> Centerline:
     msg = Centerline()
-    msg.lane_ids = [int(i) for i in lane_ids]
-    msg.points = points_to_msgs(xy)
+    msg.lane_ids = array.array("q", np.asarray(lane_ids, dtype=np.int64).tobytes())
+    pts = np.asarray(xy, dtype=np.float64)
+    msg.x = array.array("d", np.ascontiguousarray(pts[:, 0]).tobytes())
+    msg.y = array.array("d", np.ascontiguousarray(pts[:, 1]).tobytes())
     return msg
+
+
+def centerline_from_msg(msg: Centerline) -> np.ndarray:
+    """(M, 2) vertices of a Centerline message."""
+    return np.stack([np.frombuffer(msg.x, dtype=np.float64), np.frombuffer(msg.y, dtype=np.float64)], axis=1)
 
 
 def grid_msg(mask: np.ndarray, origin_xy: np.ndarray, resolution_m: float, header: Header) -> OccupancyGrid:
