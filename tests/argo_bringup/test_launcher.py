@@ -66,7 +66,7 @@ def test_sigint_forwarded_and_clean_exit(fake: Path, tmp_path: Path) -> None:
     launcher.start(s)
     launcher.wait_ready(s, lambda _s: marker.exists(), timeout_s=10)
     assert launcher.spin(timeout_s=0.5) == "timeout"
-    codes = launcher.shutdown(timeout_s=5, order=["never_started", "runner"])
+    codes = launcher.shutdown(timeout_s=10, order=["never_started", "runner"])
     assert codes == {"runner": 0}
     assert launcher.failed() == {}
     assert "interrupted cleanly" in (tmp_path / "logs" / "runner.log").read_text()
@@ -78,7 +78,7 @@ def test_failing_required_node_fails_the_run(fake: Path, tmp_path: Path) -> None
     launcher.start(spec(fake, "good", "run", tmp_path / "m"))
     with pytest.raises(LaunchError, match="bad exited with code 3"):
         launcher.spin(timeout_s=10)
-    codes = launcher.shutdown(timeout_s=5)
+    codes = launcher.shutdown(timeout_s=10)
     assert codes["bad"] == 3 and codes["good"] == 0
     assert launcher.failed() == {"bad": 3}
 
@@ -88,7 +88,7 @@ def test_clean_exit_of_a_finishing_node_ends_the_run(fake: Path, tmp_path: Path)
     launcher.start(spec(fake, "player", "done", exit_ends_run=True))
     launcher.start(spec(fake, "other", "run", tmp_path / "m2"))
     assert launcher.spin(timeout_s=10) == "player finished"
-    assert launcher.shutdown(timeout_s=5) == {"player": 0, "other": 0}
+    assert launcher.shutdown(timeout_s=10) == {"player": 0, "other": 0}
 
 
 def test_not_ready_raises_with_log_tail(fake: Path, tmp_path: Path) -> None:

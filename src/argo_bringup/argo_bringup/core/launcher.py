@@ -64,6 +64,10 @@ class NodeSpec:
 
 
 def _set_pdeathsig() -> None:  # runs in the child between fork and exec
+    # the Ctrl-C we forward must reach the node even when this launcher was started with SIGINT
+    # ignored (a background job of a non-interactive shell, nohup): an ignored disposition is
+    # inherited across exec, and Python then installs no KeyboardInterrupt handler at all
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
