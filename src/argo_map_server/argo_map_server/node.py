@@ -38,7 +38,7 @@ from argo_map_server.core import (
     MapError,
     TopologyConfig,
 )
-from argo_map_server.core.candidates import candidate_centerlines
+from argo_map_server.core.candidates import candidate_centerlines_batch
 from argo_map_server.core.city_map import GROUND_HEIGHT_THRESHOLD_M, CityMap
 from argo_msgs.msg import LaneSegment as LaneSegmentMsg
 from argo_msgs.srv import (
@@ -373,19 +373,18 @@ class MapServerNode(Node):
             )
         k = int(req.max_candidates) or int(self.p["default_max_candidates"])
         cfg = CandidateSearchConfig(max_candidates=k)
+        trajs = [xy[offsets[j] : offsets[j + 1]] for j in range(n_traj)]
+        usable = [j for j, t in enumerate(trajs) if len(t) > 0 and np.isfinite(t).any()]
+        found_of: dict[int, list[Any]] = {}
+        if usable:  # one batched search (spatial queries shared by all trajectories)
+            batch = candidate_centerlines_batch(city, [trajs[j] for j in usable], cfg)
+            found_of = dict(zip(usable, batch, strict=True))
         cands, out_off, valid = [], [0], []
         for j in range(n_traj):
-            traj = xy[offsets[j] : offsets[j + 1]]
-            ok = len(traj) > 0 and np.isfinite(traj).any()
-            found = []
-            if ok:
-                try:
-                    found = candidate_centerlines(city, traj, cfg)
-                except InvalidQueryError:
-                    ok = False
+            found = found_of.get(j, [])
             cands.extend(conv.centerline_to_msg(c.lane_ids, c.centerline) for c in found)
             out_off.append(len(cands))
-            valid.append(bool(ok and found))
+            valid.append(bool(found))
         resp.candidates = cands
         resp.offsets = _u32(out_off)
         resp.valid = valid
