@@ -233,9 +233,11 @@ class ForecasterNode(Node):
             )
             self.map_api = self.service_map
         self.forecaster: Any = None
-        if self.service_map is None:
+        if self.service_map is None or self.method in LEARNED_METHODS:
+            # learned methods only load weights (and import torch, ~1.6 s here: better now than
+            # on the first tick, where it delayed the first forecasts)
             self.forecaster = self._build_forecaster()
-        else:  # fitted on the first tick, when the executor can answer the map services
+        else:  # NN methods are fitted on the first tick, when the executor can answer the map services
             self.get_logger().info(f"{self.method}: fitted through the map services on the first tick")
         self._lock = threading.Lock()
         self._new_data = False
