@@ -97,3 +97,7 @@ def test_centerline_round_trip_through_serialisation() -> None:
         np.testing.assert_array_equal(conv.centerline_from_msg(msg), xy)  # float64: exact
         assert list(msg.lane_ids) == [i, 40 + i]
     assert conv.centerline_from_msg(conv.centerline_to_msg([], np.zeros((0, 2)))).shape == (0, 2)
+    bad = conv.centerline_to_msg([1], lines[0])
+    bad.y = [0.0]
+    with pytest.raises(ValueError, match="2 x but 1 y"):
+        conv.centerline_from_msg(bad)

@@ -141,9 +141,14 @@ class ServiceMap:
         for j, traj in enumerate(trajs):
             if resp.valid and not resp.valid[j]:
                 continue
-            self._cache[self._key(traj)] = [
-                centerline_from_msg(c) for c in resp.candidates[resp.offsets[j] : resp.offsets[j + 1]]
-            ]
+            try:
+                lines = [
+                    centerline_from_msg(c) for c in resp.candidates[resp.offsets[j] : resp.offsets[j + 1]]
+                ]
+            except ValueError as exc:  # a malformed answer costs this trajectory its candidates only
+                self.node.get_logger().warn(f"map service answer dropped: {exc}", throttle_duration_sec=5.0)
+                continue
+            self._cache[self._key(traj)] = lines
 
     def get_candidate_centerlines_for_traj(
         self, traj_xy: np.ndarray, max_candidates: int = 6, city_name: str | None = None, **_: Any

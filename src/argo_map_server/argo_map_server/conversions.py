@@ -89,8 +89,11 @@ def centerline_to_msg(lane_ids: list[int], xy: np.ndarray) -> Centerline:
 
 
 def centerline_from_msg(msg: Centerline) -> np.ndarray:
-    """(M, 2) vertices of a Centerline message."""
-    return np.stack([np.frombuffer(msg.x, dtype=np.float64), np.frombuffer(msg.y, dtype=np.float64)], axis=1)
+    """(M, 2) vertices of a Centerline message (ValueError when x and y differ in length)."""
+    x, y = np.frombuffer(msg.x, dtype=np.float64), np.frombuffer(msg.y, dtype=np.float64)
+    if len(x) != len(y):
+        raise ValueError(f"Centerline with {len(x)} x but {len(y)} y values")
+    return np.stack([x, y], axis=1)
 
 
 def grid_msg(mask: np.ndarray, origin_xy: np.ndarray, resolution_m: float, header: Header) -> OccupancyGrid:
