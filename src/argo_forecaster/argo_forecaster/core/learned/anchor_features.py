@@ -168,7 +168,7 @@ def batch_features(
         raise ValueError(f"{len(scenes)} scenes but {len(lines_city)} candidate lists")
     if len(scenes) <= chunk:
         return _batch_features(scenes, lines_city, hp, mirror)
-    # chunks of similar path length (the history's lane window) and line size pad less
+    # chunks of agents with similar path lengths (the history's lane window) pad less
     path = np.array([np.linalg.norm(np.diff(s.agent.xy, axis=0), axis=1).sum() for s in scenes])
     order = np.argsort(path, kind="stable")
     parts = [
