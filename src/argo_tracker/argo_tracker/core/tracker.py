@@ -53,6 +53,15 @@ class Track:
     has_yaw: bool = False
     orientation_source: int = ORIENTATION_UNKNOWN
 
+    def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
+        """Bookkeeping of detection ``j`` assigned to this track (the filter is updated apart)."""
+        self.z_m = float(dets.center_m[j, 2])
+        self.last_points_xy = dets.points_xy[j]
+        self.last_seen_ns = int(timestamp_ns)
+        self.num_points = int(dets.num_points[j])
+        self.hits += 1
+        self.misses = 0
+
     @property
     def xy(self) -> NDArrayFloat:
         return np.asarray(self.kf.x[:2], dtype=np.float64)
@@ -426,13 +435,7 @@ class Tracker:
             [self.tracks[i].kf for i in matched_t], dets.center_m[matched_d, :2], velocities, has_velocity
         )
         for i, j in zip(matched_t.tolist(), matched_d.tolist()):
-            tr = self.tracks[i]
-            tr.z_m = float(dets.center_m[j, 2])
-            tr.last_points_xy = dets.points_xy[j]
-            tr.last_seen_ns = int(timestamp_ns)
-            tr.num_points = int(dets.num_points[j])
-            tr.hits += 1
-            tr.misses = 0
+            self.tracks[i].observed(dets, j, timestamp_ns)
         for i in assoc.unmatched_tracks:
             self.tracks[i].misses += 1
         points_yaw = np.full(len(self.tracks), np.nan)
@@ -580,12 +583,7 @@ class Tracker:
         for li, k in zip(rows, cols):
             tr, j = self.lost[li], new[k]
             motion.update(tr.kf, dets.center_m[j, :2], None)
-            tr.z_m = float(dets.center_m[j, 2])
-            tr.last_points_xy = dets.points_xy[j]
-            tr.last_seen_ns = int(timestamp_ns)
-            tr.num_points = int(dets.num_points[j])
-            tr.hits += 1
-            tr.misses = 0
+            tr.observed(dets, int(j), timestamp_ns)
             self.tracks.append(tr)
         taken = set(rows.tolist())
         self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
