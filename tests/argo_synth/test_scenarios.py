@@ -248,19 +248,10 @@ def test_av2_inputs_that_cannot_be_used_are_named(tmp_path: Path) -> None:
 
 
 def test_vehicles_stop_for_a_walker_and_at_a_red_light() -> None:
-    from argo_synth.core.procedural import _Traffic
+    from argo_synth.core.procedural import _Traffic, main_street_entry
 
     town = build_town(0)
-    start = min(
-        (
-            ln
-            for ln in town.lanes.values()
-            if not ln.predecessors
-            and ln.centerline[0, 0] < -200
-            and ln.centerline[1, 0] > ln.centerline[0, 0]
-        ),
-        key=lambda ln: ln.centerline[0, 1],
-    )  # main street, eastbound, outer lane
+    start = main_street_entry(town)  # main street, eastbound, outer lane
     traffic = _Traffic(town, np.random.default_rng(0))
     car = traffic.spawn([start.id], 0.0, 10.0)
     car.lc_start_s = 1e9  # no lane change in this test

@@ -502,6 +502,20 @@ class _Walker:
     wait_s: float
 
 
+def main_street_entry(town: Town) -> Lane:
+    """The lane where the main street enters the town eastbound, outer lane (the ego's start)."""
+    return min(
+        (
+            ln
+            for ln in town.lanes.values()
+            if not ln.predecessors
+            and ln.centerline[0, 0] < -200
+            and ln.centerline[1, 0] > ln.centerline[0, 0]
+        ),
+        key=lambda ln: ln.centerline[0, 1],
+    )
+
+
 def procedural_scenario(
     seed: int = 0,
     num_sweeps: int = 150,
@@ -514,16 +528,7 @@ def procedural_scenario(
     rng = np.random.default_rng([int(seed), 12])
     traffic = _Traffic(town, rng)
     # The ego: main street eastbound, outer lane, 100 m before the junction, then straight through.
-    start = min(
-        (
-            ln
-            for ln in town.lanes.values()
-            if not ln.predecessors
-            and ln.centerline[0, 0] < -200
-            and ln.centerline[1, 0] > ln.centerline[0, 0]
-        ),
-        key=lambda ln: ln.centerline[0, 1],
-    )
+    start = main_street_entry(town)
     route = [start.id]
     while len(route) < 40:  # straight through the intersection
         succ = town.lanes[route[-1]].successors
