@@ -15,14 +15,13 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from argo_common.core.rosbag_types import argo_typestore
+from argo_common.ros.run import run_node
 
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")
 
@@ -146,18 +145,7 @@ class BagRecorder(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BagRecorder()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(BagRecorder, args)
 
 
 if __name__ == "__main__":

@@ -20,22 +20,20 @@ import os
 # the player that costs the other nodes their cores (set before torch is first imported)
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-import sys
 import threading
 import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from argo_common.ros.conversions import time_to_ns, transform_to_se3
 from argo_common.ros.qos import RELIABLE_QOS
+from argo_common.ros.run import run_node
 from argo_forecaster.conversions import (
     forecast_array_msg,
     forecast_to_msg,
@@ -384,22 +382,9 @@ class ForecasterNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ForecasterNode()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ForecasterError, FileNotFoundError) as exc:
-        print(f"forecaster_node: {exc}", file=sys.stderr)
-        raise SystemExit(1) from exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(
+        ForecasterNode, args, threads=3, fatal=(ForecasterError, FileNotFoundError), name="forecaster_node"
+    )
 
 
 if __name__ == "__main__":

@@ -20,15 +20,14 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import rclpy
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from argo_common.ros.qos import LATCHED_QOS
+from argo_common.ros.run import run_node
 from argo_map_server import conversions as conv
 from argo_map_server.core import (
     ArgoverseMap,
@@ -445,17 +444,7 @@ class MapServerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MapServerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MapServerNode, args)
 
 
 if __name__ == "__main__":

@@ -22,10 +22,8 @@ from collections import deque
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float32
@@ -34,6 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 from argo_common.ros.conversions import pointcloud2_to_array, time_to_ns, transform_to_se3
 from argo_common.ros.qos import RELIABLE_QOS, SENSOR_QOS, TF_STATIC_QOS
+from argo_common.ros.run import run_node
 from argo_msgs.msg import TrackedObjectArray
 from argo_msgs.srv import GetLaneSegments, GetLocalMap, GetNearestCenterline
 from argo_tracker import conversions as conv
@@ -318,19 +317,7 @@ class TrackerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrackerNode()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrackerNode, args, threads=3)
 
 
 if __name__ == "__main__":
