@@ -76,7 +76,7 @@ def _expand(
     hit = memo.get(key)
     if hit is not None:
         return list(hit)
-    links = _links(city_map, backward)
+    links = city_map.predecessors_in_map if backward else city_map.successors_in_map
     length_of = city_map._length_of
     done: list[list[int]] = []
     frontier: list[tuple[list[int], float]] = [([start], 0.0)]
@@ -99,18 +99,8 @@ def _expand(
     return list(done)
 
 
-def _links(city_map: CityMap, backward: bool) -> dict[int, list[int]]:
-    """Each lane's successors (predecessors when ``backward``) that exist in the map."""
-    return city_map.predecessors_in_map if backward else city_map.successors_in_map
-
-
-def lane_sequence_centerline(city_map: CityMap, lane_ids: list[int]) -> NDArrayFloat:
-    """Concatenated 2D centerline of a lane sequence, junction points not repeated."""
-    return lane_sequence_centerlines(city_map, [lane_ids])[0]
-
-
 def lane_sequence_centerlines(city_map: CityMap, sequences: list[list[int]]) -> list[NDArrayFloat]:
-    """:func:`lane_sequence_centerline` of several lane sequences, with one gather for all."""
+    """Concatenated 2D centerlines of lane sequences (junction points not repeated), one gather for all."""
     if not sequences:
         return []
     row_of = city_map._row_of

@@ -73,16 +73,6 @@ def from_frame(xy: NDArrayFloat, origin: NDArrayFloat, angle: NDArrayFloat) -> N
     )
 
 
-def dedup_polyline(pts: NDArrayFloat, eps_m: float = 1e-3) -> NDArrayFloat:
-    """Drop consecutive duplicate vertices (zero-length segments) of a (M, 2) polyline."""
-    pts = np.asarray(pts, dtype=np.float64)[:, :2]
-    if pts.shape[0] < 2:
-        return pts
-    keep = np.ones(pts.shape[0], dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > eps_m
-    return pts[keep]
-
-
 def arc_lengths(pts: NDArrayFloat) -> NDArrayFloat:
     """(M,) cumulative arc length of a (M, 2) polyline."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])

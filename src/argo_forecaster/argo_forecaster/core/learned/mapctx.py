@@ -17,7 +17,7 @@ from argo_forecaster.core.learned.geometry import to_frenet
 from argo_forecaster.core.types import ObservedScene
 from argo_map_server.core.errors import MapError
 
-#: consecutive vertices closer than this are one (as ``geometry.dedup_polyline``)
+#: consecutive vertices closer than this are one
 DEDUP_EPS_M = 1e-3
 
 
