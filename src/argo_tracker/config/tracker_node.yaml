@@ -73,6 +73,8 @@ tracker_node:
     association.reid_moving_min_speed_mps: 1.0
     association.reid_along_fraction: 0.25
     association.reid_lateral_gate_m: 1.75
+    association.reid_lane_paths: true
+    association.reid_path_max_length_m: 120.0
     motion.model: cv
     motion.process_accel_std_mps2: 2.0
     motion.measurement_pos_std_m: 0.4

@@ -127,6 +127,11 @@ class AssociationConfig:
     reid_moving_min_speed_mps: float = 1.0
     reid_along_fraction: float = 0.25
     reid_lateral_gate_m: float = 1.75
+    #: ... and along every lane-graph branch (straight on, the turns) ahead of where they were last
+    #: seen, placed at the distance travelled since (up to ``reid_path_max_length_m``): a car that
+    #: turned in an intersection while hidden.
+    reid_lane_paths: bool = True
+    reid_path_max_length_m: float = 120.0
 
 
 @dataclass
@@ -307,6 +312,8 @@ DESCRIPTIONS: dict[str, str] = {
     "association.reid_moving_min_speed_mps": "lost tracks at least this fast are re-identified along their path (m/s)",
     "association.reid_along_fraction": "re-id along the path: this fraction of the distance travelled while hidden",
     "association.reid_lateral_gate_m": "re-id of a moving track: at most this far beside its predicted path (m)",
+    "association.reid_lane_paths": "re-id moving tracks also along the lane-graph branches (turns) ahead of them",
+    "association.reid_path_max_length_m": "lane-graph re-id: branches followed at most this far (m)",
     "motion.model": "cv (constant velocity) | static",
     "motion.process_accel_std_mps2": "Kalman process noise: acceleration std (m/s^2)",
     "motion.measurement_pos_std_m": "Kalman measurement noise: position std (m)",

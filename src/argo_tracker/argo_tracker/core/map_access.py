@@ -19,6 +19,7 @@ import numpy as np
 from argo_common.core.se3 import SE3
 from argo_common.core.typing import NDArrayFloat
 from argo_tracker.core.errors import MapUnavailableError
+from argo_tracker.core.lane_paths import PathQuery, paths_ahead
 
 LAYERS = ("driveable_area", "roi")
 
@@ -166,6 +167,9 @@ class TrackerMap(Protocol):
     def layers_at_cells(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
     def ground_height_at_cells(self, flat: np.ndarray) -> NDArrayFloat: ...
     def lane_info(self, xy: NDArrayFloat) -> LaneInfo: ...
+    def lane_paths(
+        self, xy: NDArrayFloat, direction: NDArrayFloat, length_m: float
+    ) -> list[NDArrayFloat]: ...
 
 
 TileFetcher = Callable[[NDArrayFloat, float, float], MapTile]  # (center_xy, size_m, resolution_m)
@@ -176,6 +180,7 @@ class TiledMap:
     """A ``TrackerMap`` answering raster queries from a cached tile, lanes from ``lane_query``.
 
     ``fetch`` may raise ``MapUnavailableError``; then the previous tile is kept (when there is one).
+    Lane-graph paths come from ``path_query`` (none without one).
     """
 
     def __init__(
@@ -186,6 +191,7 @@ class TiledMap:
         resolution_m: float = 0.5,
         keep_margin_m: float = 100.0,
         driveable_margin_m: float = 0.0,
+        path_query: PathQuery | None = None,
     ) -> None:
         if tile_size_m < 2 * keep_margin_m:
             raise MapUnavailableError(
@@ -193,6 +199,7 @@ class TiledMap:
             )
         self._fetch = fetch
         self._lane_query = lane_query
+        self._path_query = path_query
         self.tile_size_m = float(tile_size_m)
         self.resolution_m = float(resolution_m)
         self.keep_margin_m = float(keep_margin_m)
@@ -248,6 +255,14 @@ class TiledMap:
         if self._lane_query is None or len(xy) == 0:
             return LaneInfo.empty(len(xy))
         return self._lane_query(xy)
+
+    def lane_paths(self, xy: NDArrayFloat, direction: NDArrayFloat, length_m: float) -> list[NDArrayFloat]:
+        """Lane-graph branches ahead of a car at ``xy`` heading along ``direction``."""
+        if self._path_query is None:
+            return []
+        return self._path_query(
+            np.asarray(xy, dtype=np.float64), np.asarray(direction, dtype=np.float64), length_m
+        )
 
 
 def dilate_driveable(tile: MapTile, margin_m: float) -> MapTile:
@@ -324,6 +339,37 @@ def lane_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> LaneQ
     return query
 
 
+def path_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> PathQuery:
+    """``paths_ahead`` on an ``ArgoverseMap``'s lane graph, starting at the lanes containing the
+    point (else the nearest lane). The graph is read once, at the first query."""
+    kw = {} if city_name is None else {"city_name": city_name}
+    graph: list[tuple[dict[int, NDArrayFloat], dict[int, list[int]]]] = []
+
+    def query(xy: NDArrayFloat, direction: NDArrayFloat, length_m: float) -> list[NDArrayFloat]:
+        try:
+            if not graph:
+                segments = argo_map.lane_segments(city_name)
+                graph.append(
+                    (
+                        {i: seg.centerline for i, seg in segments.items()},
+                        {i: list(seg.successors) for i, seg in segments.items()},
+                    )
+                )
+            ids = argo_map.get_lane_segments_containing_xy(float(xy[0]), float(xy[1]), **kw)
+            if not ids:
+                ids = [
+                    int(i) for i in np.asarray(argo_map.get_nearest_lane_ids(xy[None, :2], **kw)) if i >= 0
+                ]
+        except Exception as exc:  # the map's own errors vary by format; keep the cause
+            raise MapUnavailableError(f"lane path query failed: {exc}") from exc
+        centerlines, successors = graph[0]
+        return paths_ahead(
+            centerlines, successors, [i for i in ids if i in centerlines], xy, direction, length_m
+        )
+
+    return query
+
+
 def local_tracker_map(
     argo_map: Any,
     city_name: str | None,
@@ -339,4 +385,5 @@ def local_tracker_map(
         resolution_m=resolution_m,
         keep_margin_m=min(100.0, tile_size_m / 2),
         driveable_margin_m=driveable_margin_m,
+        path_query=path_query_from_argoverse_map(argo_map, city_name),
     )

@@ -31,6 +31,7 @@ from argo_tracker.core.detection import (
 )
 from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
+from argo_tracker.core.lane_paths import path_predictions
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
 from argo_tracker.core.orientation import choose_heading
 from argo_tracker.core.roi import segments_on_driveable
@@ -52,10 +53,15 @@ class Track:
     misses: int = 0
     has_yaw: bool = False
     orientation_source: int = ORIENTATION_UNKNOWN
+    #: Where it was last observed (the filtered position), and once lost, the lane-graph branches
+    #: ahead of that point (``association.reid_lane_paths``).
+    seen_xy: NDArrayFloat = field(default_factory=lambda: np.full(2, np.nan))
+    paths: list[NDArrayFloat] = field(default_factory=list)
 
     def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
-        """Bookkeeping of detection ``j`` assigned to this track (the filter is updated apart)."""
+        """Bookkeeping of detection ``j`` assigned to this track, after its filter update."""
         self.z_m = float(dets.center_m[j, 2])
+        self.seen_xy = self.xy.copy()
         self.last_points_xy = dets.points_xy[j]
         self.last_seen_ns = int(timestamp_ns)
         self.num_points = int(dets.num_points[j])
@@ -448,11 +454,15 @@ class Tracker:
             dup = duplicate_tracks(self.tracks, cfg.detection.box_size_m, ac.duplicate_overlap)
         alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= ac.max_coast_frames and not dup[k]]
         if ac.reid_max_frames > 0:
-            self.lost += [
+            newly_lost = [
                 tr
                 for tr, d in zip(self.tracks, dup)
                 if tr.misses > ac.max_coast_frames and tr.hits >= ac.reid_min_hits and not d
             ]
+            if ac.reid_lane_paths:
+                for tr in newly_lost:  # a track is lost once: a few lane-graph walks per sweep
+                    self._set_lane_paths(tr, dt_s)
+            self.lost += newly_lost
             self.lost = [tr for tr in self.lost if tr.misses <= ac.max_coast_frames + ac.reid_max_frames]
         self.tracks = [self.tracks[k] for k in alive]
         points_yaw, num_points = points_yaw[alive], num_points[alive]
@@ -483,6 +493,7 @@ class Tracker:
                     dets.points_xy[j],
                     int(timestamp_ns),
                     int(dets.num_points[j]),
+                    seen_xy=dets.center_m[j, :2].copy(),
                 )
             )
             self._next_id += 1
@@ -611,12 +622,26 @@ class Tracker:
             old, y = self.lost[li], self.tracks[young[yi]]
             motion.update(old.kf, y.xy, None)
             old.z_m, old.last_points_xy, old.num_points = y.z_m, y.last_points_xy, y.num_points
+            old.seen_xy, old.paths = old.xy.copy(), []
             old.last_seen_ns = y.last_seen_ns
             old.hits += y.hits
             old.misses = 0
             self.tracks[young[yi]] = old
         taken = set(rows[keep].tolist())
         self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
+
+    def _set_lane_paths(self, tr: Track, dt_s: float) -> None:
+        """The lane-graph branches a moving track that just got lost may follow while hidden, from
+        where it was last seen, as far as it can travel in the re-id frames."""
+        ac = self.config.association
+        speed = float(np.hypot(*tr.velocity_xy))
+        if self.map is None or speed < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
+            tr.paths = []
+            return
+        horizon_s = (ac.max_coast_frames + ac.reid_max_frames) * dt_s
+        tr.paths = self.map.lane_paths(
+            tr.seen_xy, tr.velocity_xy, min(speed * horizon_s, ac.reid_path_max_length_m)
+        )
 
     def _reid_gate(self, xy: NDArrayFloat, timestamp_ns: int) -> tuple[np.ndarray, NDArrayFloat]:
         """(ok (L, K), squared Mahalanobis distance (L, K)) of K positions vs the lost tracks."""
@@ -635,15 +660,39 @@ class Tracker:
         vel = np.array([tr.velocity_xy for tr in self.lost])
         speed = np.hypot(vel[:, 0], vel[:, 1])
         moving = speed >= ac.reid_moving_min_speed_mps
+        travelled = speed * np.array([(timestamp_ns - tr.last_seen_ns) * 1e-9 for tr in self.lost])
         if moving.any():
             u = vel / np.maximum(speed, 1e-9)[:, None]
             along = np.abs(np.einsum("lki,li->lk", diff, u))
             lateral = np.abs(diff[..., 0] * u[:, None, 1] - diff[..., 1] * u[:, None, 0])
-            hidden_s = np.array([(timestamp_ns - tr.last_seen_ns) * 1e-9 for tr in self.lost])
-            along_ok = along <= (ac.reid_along_fraction * speed * hidden_s)[:, None]
+            along_ok = along <= (ac.reid_along_fraction * travelled)[:, None]
             ok = np.where(moving[:, None], near | ((ok | along_ok) & (lateral <= ac.reid_lateral_gate_m)), ok)
         ok &= dist <= ac.reid_max_gate_m
+        if ac.reid_lane_paths and moving.any():
+            # Off the straight path (where its gates cannot reach): a turn taken while hidden.
+            for li in np.flatnonzero(moving):
+                if self.lost[li].paths:
+                    ok_p, d2_p = self._lane_path_gate(self.lost[li], float(travelled[li]), xy, inv[li])
+                    ok_p &= lateral[li] > ac.reid_lateral_gate_m
+                    d2[li] = np.where(ok_p, np.minimum(np.where(ok[li], d2[li], np.inf), d2_p), d2[li])
+                    ok[li] |= ok_p
         return ok, d2
+
+    def _lane_path_gate(
+        self, tr: Track, travelled_m: float, xy: NDArrayFloat, inv_cov: NDArrayFloat
+    ) -> tuple[np.ndarray, NDArrayFloat]:
+        """(ok (K,), squared Mahalanobis distance (K,)) of K positions vs one lost track placed
+        ``travelled_m`` along each of its lane-graph branches: within ``reid_lateral_gate_m`` of
+        the branch and, along it, the association gate plus ``reid_along_fraction`` of the
+        distance (cars brake into a turn)."""
+        ac = self.config.association
+        pred, along_err, off = path_predictions(tr.paths, travelled_m, xy)
+        diff = xy[None, :, :] - pred[:, None, :]  # (P, K, 2)
+        d2 = np.einsum("pki,ij,pkj->pk", diff, inv_cov, diff)
+        ok = (along_err <= ac.gate_m + ac.reid_along_fraction * travelled_m) | (d2 <= ac.reid_chi2)
+        ok &= off <= ac.reid_lateral_gate_m
+        ok &= np.hypot(diff[..., 0], diff[..., 1]) <= ac.reid_max_gate_m
+        return ok.any(axis=0), np.where(ok, d2, np.inf).min(axis=0)
 
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
