@@ -78,6 +78,34 @@ def test_merge_fragments_joins_one_car_not_two() -> None:
     assert out[250] != out[0]  # the neighbour stays apart (the union would be 10.7 m long)
 
 
+def test_merge_fragments_that_fit_one_box() -> None:
+    """detection.merge_box_fit_distance_m: a distant car seen from behind as its rear face and
+    its roof edge (bounding-box centres 3.2 m apart, beyond merge_distance_m) becomes one
+    segment, since both fit in the predefined box; the rear faces of two cars in a queue (5.5 m
+    apart) and of two cars side by side (3.4 m apart across) do not."""
+    rng = np.random.default_rng(5)
+
+    def face(x0: float, x1: float, y0: float, n: int = 30) -> np.ndarray:
+        return np.c_[rng.uniform(x0, x1, n), rng.uniform(y0 - 0.9, y0 + 0.9, n)]
+
+    xy = np.concatenate(
+        [
+            face(-2.1, -1.4, 0.0),  # the car's rear face
+            face(1.3, 1.7, 0.0),  # its roof edge
+            face(20.0, 20.3, 0.0),  # queue: one car's rear face ...
+            face(25.5, 25.8, 0.0),  # ... and the next one's
+            face(40.0, 40.3, 0.0),  # side by side: two rear faces 3.4 m apart across
+            face(40.0, 40.3, 3.4),
+        ]
+    )
+    labels = np.repeat(np.arange(6), 30)
+    box = (4.5, 1.9)
+    assert (merge_fragments(xy, labels, 3.0, 6.3, 3.5) == labels).all()  # beyond merge_distance_m
+    out = merge_fragments(xy, labels, 3.0, 6.3, 3.5, box_fit_distance_m=3.5, box_fit_size_m=box)
+    assert out[0] == out[30]
+    assert len({out[60], out[90], out[120], out[150], out[0]}) == 5
+
+
 def test_fragments_inside_one_track_box_merge() -> None:
     """detection.track_merge_*: a distant car's front and rear (bounding-box centres 3.6 m apart,
     beyond merge_distance_m) join inside the car's predicted box; the next car in the queue, and

@@ -48,6 +48,7 @@ tracker_node:
     detection.max_volume_m3: 60.0
     detection.merge_distance_m: 3.0
     detection.merge_max_length_m: 6.3
+    detection.merge_box_fit_distance_m: 3.5
     detection.track_merge_margin_m: 0.3
     detection.track_merge_along_margin_m: 1.75
     detection.tall_cap_m: 3.0

@@ -67,6 +67,10 @@ class DetectionConfig:
     merge_distance_m: float = 3.0
     #: ... and the union's length must not exceed this (two cars bumper to bumper stay apart).
     merge_max_length_m: float = 6.3
+    #: Segments up to this far apart (centres) merge when the union fits in the predefined box
+    #: (``box_size_m`` length x width: pieces of one car, e.g. a distant car's rear face and roof
+    #: edge; 0: off).
+    merge_box_fit_distance_m: float = 3.5
     #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
     #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
     #: cells is dropped (1.0 disables the test).
@@ -287,6 +291,7 @@ DESCRIPTIONS: dict[str, str] = {
     "detection.max_volume_m3": "vehicle gate: max volume (m^3)",
     "detection.merge_distance_m": "merge segments closer than this when the union fits a vehicle (m)",
     "detection.merge_max_length_m": "max length of a merged segment (m)",
+    "detection.merge_box_fit_distance_m": "merge segments this far apart when the union fits in the predefined box (m; 0 = off)",
     "detection.track_merge_margin_m": "merge segments inside one predicted track box grown by this (m; < 0 = off)",
     "detection.track_merge_along_margin_m": "track-box fragment merging: the box grown by this along the heading (m)",
     "detection.tall_cap_m": "points between the height cap and this mark tall structures (m)",

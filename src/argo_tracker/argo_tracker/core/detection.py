@@ -155,21 +155,30 @@ def drop_tall_segments(
 
 
 def merge_fragments(
-    xy: NDArrayFloat, labels: np.ndarray, merge_distance_m: float, max_length_m: float, max_width_m: float
+    xy: NDArrayFloat,
+    labels: np.ndarray,
+    merge_distance_m: float,
+    max_length_m: float,
+    max_width_m: float,
+    box_fit_distance_m: float = 0.0,
+    box_fit_size_m: tuple[float, ...] = (0.0, 0.0),
 ) -> np.ndarray:
     """Join segments that are pieces of one vehicle (a car split by a gap in its returns).
 
     Segments whose bounding-box centres are within ``merge_distance_m`` are merged when the
-    union still fits a vehicle (min-area rectangle within the length / width gates); pairs are
-    tried nearest first, through a union-find over segment ids.
+    union still fits a vehicle (min-area rectangle within the length / width gates); up to
+    ``box_fit_distance_m`` apart when the union fits ``box_fit_size_m`` (length, width: one car,
+    e.g. a distant car's rear face and roof edge). Pairs are tried nearest first, through a
+    union-find over segment ids.
     """
-    if merge_distance_m <= 0 or not np.any(labels >= 0):
+    reach = max(merge_distance_m, box_fit_distance_m)
+    if reach <= 0 or not np.any(labels >= 0):
         return labels
     sb = _segment_boxes(xy, labels)
     sel, pts, seg_ids, starts, ends, centres = sb.sel, sb.pts, sb.seg_ids, sb.starts, sb.ends, sb.centres
     if len(seg_ids) < 2:
         return labels
-    pairs = cKDTree(centres).query_pairs(merge_distance_m, output_type="ndarray")
+    pairs = cKDTree(centres).query_pairs(reach, output_type="ndarray")
     if len(pairs) == 0:
         return labels
     d = np.hypot(*(centres[pairs[:, 0]] - centres[pairs[:, 1]]).T)
@@ -181,13 +190,16 @@ def merge_fragments(
             i = int(parent[i])
         return i
 
-    for a, b in pairs[np.argsort(d)]:  # a few candidate pairs per sweep
+    order = np.argsort(d)
+    for (a, b), near in zip(pairs[order], d[order] <= merge_distance_m):  # a few candidate pairs per sweep
         ra, rb = root(int(a)), root(int(b))
         if ra == rb:
             continue
         union = np.concatenate([pts[starts[m] : ends[m]] for m in members[ra] + members[rb]])
         _, length, width, _ = min_area_rect(union)
-        if length <= max_length_m and width <= max_width_m:
+        if (near and length <= max_length_m and width <= max_width_m) or (
+            length <= box_fit_size_m[0] and width <= box_fit_size_m[1]
+        ):
             parent[rb] = ra
             members[ra] += members.pop(rb)
     roots = np.array([root(i) for i in range(len(seg_ids))])

@@ -375,6 +375,8 @@ class Tracker:
             cfg.detection.merge_distance_m,
             cfg.detection.merge_max_length_m,
             cfg.detection.max_width_m,
+            cfg.detection.merge_box_fit_distance_m,
+            cfg.detection.box_size_m[:2],
         )
         # Tracks predicted to this sweep (association uses the same prediction): fragments of one
         # predicted car box become one segment.
