@@ -65,10 +65,10 @@ def test_select_modes_batch_equals_per_scene_selection() -> None:
     prob[:, 15:] = 0.0  # masked lanes
     prob[4, 3:] = 0.0  # fewer valid proposals than K
     prob /= prob.sum(axis=1, keepdims=True)
-    for k in (1, 3, 6):
-        batch = select_modes_batch(traj, prob, k, 1.5)
+    for k, cap in ((1, np.inf), (3, np.inf), (6, np.inf), (6, 10.0)):
+        batch = select_modes_batch(traj, prob, k, 1.5, cap_m=cap)
         for i, fc in enumerate(batch):
-            one = select_modes(traj[i], prob[i], k, 1.5)
+            one = select_modes(traj[i], prob[i], k, 1.5, cap_m=cap)
             np.testing.assert_allclose(fc.trajectories, one.trajectories)
             np.testing.assert_allclose(fc.probabilities, one.probabilities)
     assert len(select_modes_batch(traj, prob, 6, 1.5)[4].probabilities) == 3

@@ -272,6 +272,20 @@ def test_select_modes_minimises_expected_fde() -> None:
     np.testing.assert_allclose(two.probabilities, [0.6, 0.4])
 
 
+def test_capped_selection_keeps_the_likely_modes_over_a_far_outlier() -> None:
+    """Two likely endpoints 4 m apart (0.4 each) and an unlikely one 100 m away (0.2): the
+    uncapped expected FDE spends the second of K=2 modes on the outlier, a 6 m cap keeps both
+    likely ones (what minFDE and the miss rate reward)."""
+    ends = np.array([[0.0, 0.0], [4.0, 0.0], [100.0, 0.0]])
+    traj = np.repeat(ends[:, None, :], PRED_LEN, axis=1)
+    prob = np.array([0.4, 0.4, 0.2])
+    uncapped = select_modes(traj, prob, 2, nms_distance_m=1.5)
+    assert sorted(uncapped.trajectories[:, -1, 0].tolist()) == [4.0, 100.0]
+    capped = select_modes(traj, prob, 2, nms_distance_m=1.5, cap_m=6.0)
+    assert sorted(capped.trajectories[:, -1, 0].tolist()) == [0.0, 4.0]
+    np.testing.assert_allclose(sorted(capped.probabilities), [0.4, 0.6])  # the outlier's mass goes to x = 4
+
+
 def test_live_tracks_with_short_irregular_histories_are_forecast() -> None:
     """The node hands over tracks with fewer than 20 points at their own stamps."""
     seqs = lane_dataset(4, seed=13)

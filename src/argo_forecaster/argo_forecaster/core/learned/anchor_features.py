@@ -68,6 +68,10 @@ class LaneAnchorHParams:
     soft_target_m: float = 0.0
     #: how K modes are picked from the scored proposals (see ``lane_anchor.select_modes``)
     selection: str = "expected_fde"
+    #: K > 1: the expected-FDE selection counts each proposal's distance to its nearest mode up
+    #: to this cap (m): far, unlikely proposals no longer pull modes away from the likely ones
+    #: (train holdout: lower K=6 minFDE and MR); K = 1 keeps the uncapped medoid (lower FDE there)
+    selection_cap_m: float = 6.0
     augment_mirror: bool = False
 
     def __post_init__(self) -> None:

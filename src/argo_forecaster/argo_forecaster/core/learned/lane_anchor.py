@@ -17,8 +17,9 @@ residual trajectory (along / across the anchor's local tangent). Training (winne
 the proposal whose refined trajectory is closest to the ground truth is regressed (smooth L1)
 and is the target of a cross-entropy over all proposals (``assign="anchor"``: the closest
 anchor, MultiPath-style). Inference: K modes chosen to minimise the expected final
-displacement error under the model's distribution (:func:`select_modes`), each with the
-probability mass of the proposals it stands for.
+displacement error under the model's distribution, each proposal's error capped at
+``selection_cap_m`` when K > 1 (:func:`select_modes`), each mode with the probability mass of
+the proposals it stands for.
 
 Trained by ``argo-train-forecaster --model best`` on the AGENT tracks of the training split and
 on the other fully observed moving tracks of the same CSVs (:mod:`.augment`).
@@ -26,6 +27,7 @@ on the other fully observed moving tracks of the same CSVs (:mod:`.augment`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict
 from typing import Any
 
@@ -247,21 +249,28 @@ class LaneAnchorForecaster:
             traj.shape
         )
         hp = self.hparams
-        return select_modes_batch(city, prob, k, hp.nms_distance_m, hp.selection)
+        cap = hp.selection_cap_m if k > 1 else math.inf
+        return select_modes_batch(city, prob, k, hp.nms_distance_m, hp.selection, cap)
 
     def predict(self, scene: ObservedScene, k: int) -> Forecast:
         return self.predict_batch([scene], k)[0]
 
 
 def select_modes(
-    traj: NDArrayFloat, prob: NDArrayFloat, k: int, nms_distance_m: float, method: str = "expected_fde"
+    traj: NDArrayFloat,
+    prob: NDArrayFloat,
+    k: int,
+    nms_distance_m: float,
+    method: str = "expected_fde",
+    cap_m: float = math.inf,
 ) -> Forecast:
     """``k`` of the proposals (P, T, 2) with their probabilities (P,).
 
     ``"expected_fde"``: greedily the set that minimises the expected final displacement error
-    under the model's own distribution, E_i[min_j |end_i - end_j|] (weights ``prob``); the
-    first pick is the probability-weighted medoid of the endpoints (the best single guess for
-    minFDE), each mode then gets the probability mass of the proposals nearest to it.
+    under the model's own distribution, E_i[min(min_j |end_i - end_j|, cap_m)] (weights
+    ``prob``); uncapped, the first pick is the probability-weighted medoid of the endpoints
+    (the best single guess for minFDE); each mode then gets the probability mass of the
+    proposals nearest to it.
     ``"nms"``: the most probable proposals whose endpoints are ``nms_distance_m`` apart
     (refilled with the next best when too few survive), probabilities renormalised.
     Either way the result is ordered most probable first.
@@ -272,14 +281,15 @@ def select_modes(
     p = prob[valid] / prob[valid].sum()
     if method == "expected_fde":
         d = np.linalg.norm(ends[:, None, :] - ends[None, :, :], axis=-1)  # (P, P)
+        dc = np.minimum(d, cap_m)
         current = np.full(valid.size, np.inf)
         kept: list[int] = []
         for _ in range(k):
-            cost = (np.minimum(current[:, None], d) * p[:, None]).sum(axis=0)  # per candidate j
+            cost = (np.minimum(current[:, None], dc) * p[:, None]).sum(axis=0)  # per candidate j
             cost[kept] = np.inf
             j = int(np.argmin(cost))
             kept.append(j)
-            current = np.minimum(current, d[:, j])
+            current = np.minimum(current, dc[:, j])
         owner = np.argmin(d[:, kept], axis=1)
         mass = np.bincount(owner, weights=p, minlength=len(kept))
     elif method == "nms":
@@ -306,12 +316,19 @@ def select_modes(
 
 
 def select_modes_batch(
-    traj: NDArrayFloat, prob: NDArrayFloat, k: int, nms_distance_m: float, method: str = "expected_fde"
+    traj: NDArrayFloat,
+    prob: NDArrayFloat,
+    k: int,
+    nms_distance_m: float,
+    method: str = "expected_fde",
+    cap_m: float = math.inf,
 ) -> list[Forecast]:
     """:func:`select_modes` of every scene of a batch (traj (B, P, T, 2), prob (B, P)); the
     ``expected_fde`` greedy search runs vectorised over the batch."""
     if method != "expected_fde":
-        return [select_modes(traj[i], prob[i], k, nms_distance_m, method) for i in range(traj.shape[0])]
+        return [
+            select_modes(traj[i], prob[i], k, nms_distance_m, method, cap_m) for i in range(traj.shape[0])
+        ]
     bsz, n_prop = prob.shape
     valid = prob > 0
     n_valid = valid.sum(axis=1)
@@ -319,18 +336,19 @@ def select_modes_batch(
     p = (p / np.maximum(p.sum(axis=1, keepdims=True), 1e-300)).astype(np.float32)
     ends = traj[:, :, -1].astype(np.float32)
     d = np.sqrt(((ends[:, :, None, :] - ends[:, None, :, :]) ** 2).sum(axis=-1))  # (B, P, P)
+    dc = np.minimum(d, np.float32(cap_m))
     rows = np.arange(bsz)
     current = np.full((bsz, n_prop), np.inf, dtype=np.float32)
     blocked = ~valid
     k_max = int(min(k, n_valid.max(initial=0)))
     kept = np.zeros((bsz, k_max), dtype=np.int64)
     for step in range(k_max):
-        cost = np.einsum("bi,bij->bj", p, np.minimum(current[:, :, None], d))  # per candidate j
+        cost = np.einsum("bi,bij->bj", p, np.minimum(current[:, :, None], dc))  # per candidate j
         cost[blocked] = np.inf
         j = np.argmin(cost, axis=1)
         kept[:, step] = j
         blocked[rows, j] = True
-        current = np.minimum(current, d[rows, :, j])
+        current = np.minimum(current, dc[rows, :, j])
     # each valid proposal's mass goes to its nearest kept mode (picks past a scene's own count own nothing)
     n_keep = np.minimum(k, n_valid)  # (B,)
     d_sel = np.take_along_axis(d, kept[:, None, :], axis=2)  # (B, P, k_max)
