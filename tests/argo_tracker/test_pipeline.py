@@ -66,7 +66,8 @@ def test_eval_cli_json_and_plots(synth_log, tmp_path: Path, capsys) -> None:
     assert set(data) == {"ranges", "timing_ms", "n_logs", "n_sweeps"}
     assert set(data["ranges"]) == {"30", "50", "100"}
     for r in data["ranges"].values():
-        assert set(r) == set(METRIC_KEYS)
+        assert set(r) == {*METRIC_KEYS, "GT_TRACKS"}
+        assert 0 < r["GT_TRACKS"] <= r["GT"]  # distinct tracks vs objects summed over sweeps
     assert data["n_logs"] == 1 and data["n_sweeps"] == 12
     assert 0 < data["timing_ms"]["p50"] <= data["timing_ms"]["p99"]
     printed = capsys.readouterr().out

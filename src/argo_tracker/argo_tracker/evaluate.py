@@ -90,7 +90,12 @@ def run_all(
 def metrics_json(results: dict[str, RangeMetrics], runs: list[LogRun]) -> dict[str, Any]:
     steps = np.concatenate([np.asarray(r.step_ms) for r in runs]) if runs else np.zeros(0)
     return {
-        "ranges": {k: {m: _num(v.values[m]) for m in METRIC_KEYS} for k, v in results.items()},
+        # GT_TRACKS (distinct ground-truth tracks, motmetrics num_unique_objects): the IDSW per
+        # 100 tracks denominator
+        "ranges": {
+            k: {**{m: _num(v.values[m]) for m in METRIC_KEYS}, "GT_TRACKS": v.n_gt_tracks}
+            for k, v in results.items()
+        },
         "timing_ms": {
             "p50": _num(float(np.percentile(steps, 50))) if len(steps) else None,
             "p99": _num(float(np.percentile(steps, 99))) if len(steps) else None,
