@@ -9,6 +9,11 @@ from argo_tracker.core import motion
 from argo_tracker.core.config import TrackerConfig
 from argo_tracker.core.detection import Detections
 from argo_tracker.core.lane_paths import path_predictions, paths_ahead, point_at_arc, project_onto_polyline
+from argo_tracker.core.map_access import (
+    lanes_near_point,
+    path_query_from_argoverse_map,
+    path_query_from_lane_graph,
+)
 from argo_tracker.core.tracker import Track, Tracker
 
 
@@ -129,3 +134,61 @@ def test_competing_lost_tracks_resolved_globally() -> None:
         assert len(new) == 0
         got = {tracker.tracks[n].track_id: tuple(dets.center_m[j, :2]) for n, j in enumerate(revived)}
         assert np.allclose(got[7], turn_birth) and np.allclose(got[8], straight_birth)
+
+
+def test_graph_path_query_branches_from_a_point_on_the_lane() -> None:
+    """The service-mode query (start lanes: centerline within 2 m): a straight lane 1 with a
+    left turn 3 and straight-on 2 as successors. A car on lane 1, 0.5 m off its centerline,
+    gets both branches from its own place; lane 9 (3.5 m beside, the other way) starts none; a
+    point far from every lane, or just past a lane's end, gets nothing."""
+    lanes = {i: CENTERLINES[i] for i in (1, 2, 3, 9)}
+    succ = {1: [2, 3], 2: [], 3: [], 9: []}
+    query = path_query_from_lane_graph(lanes, succ)
+    paths = query(np.array([0.5, -20.0]), np.array([0.0, 1.0]), 40.0)
+    ends = sorted(tuple(np.round(p[-1]).tolist()) for p in paths)
+    assert ends == [(-40.0, 8.0), (0.0, 40.0)]
+    for p in paths:
+        np.testing.assert_allclose(p[0], [0.0, -20.0])
+        assert np.hypot(*np.diff(p, axis=0).T).sum() >= 40.0
+    assert query(np.array([60.0, 60.0]), np.array([0.0, 1.0]), 40.0) == []
+    assert query(np.array([0.0, -31.0]), np.array([0.0, 1.0]), 40.0) == []  # 1 m before lane 1
+    # Heading south beside lane 9: only lane 9's own branch.
+    south = query(np.array([-2.5, -10.0]), np.array([0.0, -1.0]), 40.0)
+    assert len(south) == 1 and np.allclose(south[0][-1], [-3.5, -30.0])
+    # Lanes within reach of a point: lane 1 at 1.6 m, lane 9 at 1.9 m; at the junction 1, 2 and 3.
+    near = lanes_near_point(lanes, 2.0)
+    assert near(np.array([-1.6, -20.0])) == [1, 9]
+    assert near(np.array([0.3, 0.0])) == [1, 2, 3]
+    assert near(np.array([5.0, -20.0])) == []
+
+
+def test_argoverse_map_path_query_starts_at_containing_else_nearest_lane() -> None:
+    """The local-map query keeps its start lanes: the lanes whose polygon contains the point,
+    else the nearest lane (even far away), and reads the map's graph once."""
+
+    class Segment:
+        def __init__(self, i: int) -> None:
+            self.centerline, self.successors = CENTERLINES[i], SUCCESSORS[i]
+
+    class StubMap:
+        reads = 0
+        containing: list[int] = [1]
+
+        def lane_segments(self, city_name):
+            StubMap.reads += 1
+            return {i: Segment(i) for i in CENTERLINES}
+
+        def get_lane_segments_containing_xy(self, x, y):
+            return list(self.containing)
+
+        def get_nearest_lane_ids(self, xy):
+            return np.array([1])
+
+    stub = StubMap()
+    query = path_query_from_argoverse_map(stub, None)
+    xy, north = np.array([0.2, -20.0]), np.array([0.0, 1.0])
+    assert len(query(xy, north, 30.0)) == 3
+    stub.containing = []  # nothing contains the point: the nearest lane (1) starts the walk
+    far = query(np.array([30.0, -20.0]), north, 30.0)
+    assert len(far) == 3 and all(np.allclose(p[0], [0.0, -20.0]) for p in far)
+    assert StubMap.reads == 1

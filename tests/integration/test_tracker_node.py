@@ -185,3 +185,131 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
     assert n_gt >= 8 and n_found / n_gt >= 0.75, (n_found, n_gt)  # 0.83-0.86 measured
     assert markers and any(mk.type == mk.CUBE for ma in markers for mk in ma.markers)
     assert step_ms and all(v > 0 for v in step_ms)
+    if map_source == "map_server":
+        _assert_lane_paths_as_local_map(tracker, log, map_dir)
+
+
+def _assert_lane_paths_as_local_map(tracker, log, map_dir: Path) -> None:
+    """After its first tile the node's map answers lane-graph branches (re-id of a car that
+    turned while hidden) from the graph it fetched with the tile, the same as a local map does:
+    the branches ahead of the ego at a few poses of the replay."""
+    from argo_map_server.core import ArgoverseMap
+    from argo_tracker.core.map_access import local_tracker_map
+
+    assert tracker.tiled_map.n_fetches >= 1 and tracker.lane_graph
+    local = local_tracker_map(ArgoverseMap.load(map_dir), None)
+    n_paths = 0
+    for ts in [int(t) for t in log.lidar_timestamps_ns][::4]:
+        pose = log.city_SE3_egovehicle(ts)
+        xy, heading = pose.translation[:2], pose.rotation[:2, 0]
+        got = tracker.tiled_map.lane_paths(xy, heading, 60.0)
+        want = local.lane_paths(xy, heading, 60.0)
+        n_paths += len(got)
+        assert sorted(np.round(p[-1], 3).tolist() for p in got) == sorted(
+            np.round(p[-1], 3).tolist() for p in want
+        ), ts
+        assert all(np.hypot(*np.diff(p, axis=0).T).sum() >= 60.0 - 1e-6 for p in got), ts
+    assert n_paths >= 4
+
+
+#: A junction for the stub map server: lane 1 runs north to (0, 0), 2 goes straight on, 3 turns
+#: left; lane 4 lies far east (only in the second tile's box).
+_STUB_LANES = {
+    1: ([(0.0, -30.0), (0.0, 0.0)], [2, 3]),
+    2: ([(0.0, 0.0), (0.0, 40.0)], []),
+    3: ([(0.0, 0.0), (-4.0, 2.0), (-8.0, 8.0), (-40.0, 8.0)], []),
+    4: ([(500.0, -30.0), (500.0, 30.0)], []),
+}
+
+
+def test_tracker_fetches_the_lane_graph_with_each_tile(ros_node) -> None:
+    """With the map services the node fetches the lane graph around each tile: one
+    ``GetLanesInBox`` (radius = half the tile + ``reid_path_max_length_m``) and one batched
+    ``GetLaneSegments`` of the ids not cached yet; its map then answers both branches ahead of
+    a car on lane 1. A failing ``GetLanesInBox`` keeps the tile and leaves no branches."""
+    from geometry_msgs.msg import Point
+
+    from argo_msgs.msg import LaneSegment
+    from argo_msgs.srv import GetLaneSegments, GetLanesInBox, GetLocalMap
+    from argo_tracker.node import TrackerNode
+
+    prefix = "/test_stub_map"
+    box_calls: list[tuple[float, float, float]] = []
+    segment_calls: list[list[int]] = []
+    fail_box = [False]
+
+    def local_map(req, resp):
+        n = round(req.size_m / req.resolution_m)
+        for grid in (resp.driveable, resp.roi):
+            grid.info.width = grid.info.height = n
+            grid.info.resolution = float(req.resolution_m)
+            grid.info.origin.position.x = req.center_x - 0.5 * req.size_m
+            grid.info.origin.position.y = req.center_y - 0.5 * req.size_m
+            grid.data = [0] * (n * n)
+        resp.ground_height = [0.0] * (n * n)
+        resp.success = True
+        return resp
+
+    def lanes_in_box(req, resp):
+        box_calls.append((req.x, req.y, req.radius_m))
+        if fail_box[0]:
+            resp.success, resp.message = False, "stub failure"
+            return resp
+        resp.lane_ids = [
+            i
+            for i, (line, _) in _STUB_LANES.items()
+            if any(abs(x - req.x) <= req.radius_m and abs(y - req.y) <= req.radius_m for x, y in line)
+        ]
+        resp.success = True
+        return resp
+
+    def lane_segments(req, resp):
+        segment_calls.append(list(req.ids))
+        for i in req.ids:
+            line, succ = _STUB_LANES[i]
+            resp.segments.append(
+                LaneSegment(id=i, centerline=[Point(x=x, y=y) for x, y in line], successors=succ)
+            )
+            resp.valid.append(True)
+        resp.success = True
+        return resp
+
+    for srv, name, fn in (
+        (GetLocalMap, "get_local_map", local_map),
+        (GetLanesInBox, "get_lanes_in_box", lanes_in_box),
+        (GetLaneSegments, "get_lane_segments", lane_segments),
+    ):
+        ros_node.create_service(srv, f"{prefix}/{name}", fn)
+    tracker = TrackerNode(
+        parameter_overrides=[
+            Parameter("map_service_prefix", value=prefix),
+            Parameter("map_service_timeout_s", value=5.0),
+            Parameter("map_tile_size_m", value=40.0),
+            Parameter("map_tile_resolution_m", value=1.0),
+            Parameter("association.reid_path_max_length_m", value=60.0),
+        ]
+    )
+    spinner = _Spinner([tracker, ros_node])
+    north = np.array([0.0, 1.0])
+    try:
+        tmap = tracker.tiled_map
+        tmap.prepare(np.array([0.0, -20.0]))
+        assert box_calls == [(0.0, -20.0, 80.0)] and segment_calls == [[1, 2, 3]]
+        paths = tmap.lane_paths(np.array([0.4, -20.0]), north, 50.0)
+        assert sorted(np.round(p[-1]).tolist() for p in paths) == [[-40.0, 8.0], [0.0, 40.0]]
+        assert all(np.allclose(p[0], [0.0, -20.0]) for p in paths)
+        assert tmap.lane_paths(np.array([20.0, -20.0]), north, 50.0) == []  # off every lane
+        # The next tile (far east): only the new lane is fetched.
+        tmap.prepare(np.array([480.0, -20.0]))
+        assert box_calls[-1] == (480.0, -20.0, 80.0) and segment_calls[-1] == [4]
+        assert len(tmap.lane_paths(np.array([500.0, -20.0]), north, 20.0)) == 1
+        # A failing lane-graph call: the tile is still taken, with no branches, and no error.
+        fail_box[0] = True
+        tmap.prepare(np.array([0.0, -20.0]))
+        assert tmap.n_fetches == 3 and tmap.tile is not None
+        assert np.allclose(tmap.tile.center_xy, [0.0, -20.0])
+        assert tmap.lane_paths(np.array([0.4, -20.0]), north, 50.0) == []
+        assert len(segment_calls) == 2
+    finally:
+        spinner.stop()
+        tracker.destroy_node()

@@ -48,6 +48,19 @@ def tile_from_local_map(resp) -> MapTile:  # argo_msgs.srv.GetLocalMap.Response 
     )
 
 
+def lane_graph_from_segments(resp) -> dict[int, tuple[np.ndarray, list[int]]]:
+    """``GetLaneSegments`` response -> {lane id: (centerline (M, 2), successor ids)} of its valid
+    segments (invalid ids are left out)."""
+    return {
+        int(s.id): (
+            np.array([(p.x, p.y) for p in s.centerline], dtype=np.float64).reshape(-1, 2),
+            [int(i) for i in s.successors],
+        )
+        for s, ok in zip(resp.segments, resp.valid)
+        if ok
+    }
+
+
 def lane_info_from_nearest(resp, in_intersection: np.ndarray) -> LaneInfo:
     """``GetNearestCenterline`` response (+ intersection flags per point) -> LaneInfo."""
     valid = np.asarray(resp.valid, dtype=bool)

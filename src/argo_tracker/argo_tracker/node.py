@@ -2,7 +2,8 @@
 
 Subscribes ``points_topic`` (sensor QoS, egovehicle frame) and /tf (``map`` -> ``base_link``);
 map data come from the map server's services (``GetLocalMap`` tiles cached around the ego,
-lane directions batched through ``GetNearestCenterline`` / ``GetLaneSegments``), or from a map
+lane directions batched through ``GetNearestCenterline`` / ``GetLaneSegments``, and with each
+tile the lane graph around it, ``GetLanesInBox`` + ``GetLaneSegments``), or from a map
 loaded by the node itself when ``map_path`` is set. Publishes ``objects_topic``
 (argo_msgs/TrackedObjectArray, frame ``map``, stamp = sweep time), ``markers_topic`` (cuboids with
 ids), ``step_time_topic`` (processing time per sweep, ms) and, when asked, debug clouds.
@@ -34,11 +35,18 @@ from argo_common.ros.conversions import pointcloud2_to_array, time_to_ns, transf
 from argo_common.ros.qos import RELIABLE_QOS, SENSOR_QOS, TF_STATIC_QOS
 from argo_common.ros.run import run_node
 from argo_msgs.msg import TrackedObjectArray
-from argo_msgs.srv import GetLaneSegments, GetLocalMap, GetNearestCenterline
+from argo_msgs.srv import GetLaneSegments, GetLanesInBox, GetLocalMap, GetNearestCenterline
 from argo_tracker import conversions as conv
 from argo_tracker.core.config import DESCRIPTIONS, TrackerConfig
 from argo_tracker.core.errors import MapUnavailableError, TrackerError
-from argo_tracker.core.map_access import LaneInfo, MapTile, TiledMap, local_tracker_map
+from argo_tracker.core.lane_paths import PathQuery
+from argo_tracker.core.map_access import (
+    LaneInfo,
+    MapTile,
+    TiledMap,
+    local_tracker_map,
+    path_query_from_lane_graph,
+)
 from argo_tracker.core.pose_buffer import PoseBuffer
 from argo_tracker.core.tracker import Tracker
 
@@ -67,6 +75,9 @@ NODE_PARAMS: dict[str, tuple[Any, str]] = {
     "camera_mask.mask_topic_pattern": ("/argo/segmentation/{camera}/mask", "mono8 instance masks"),
     "camera_mask.info_topic_pattern": ("/argo/camera/{camera}/camera_info", "CameraInfo of each camera"),
 }
+
+#: Lane ids per ``GetLaneSegments`` call (the map server's default ``max_request_ids``).
+LANE_IDS_PER_CALL = 10_000
 
 
 class TrackerNode(Node):
@@ -155,8 +166,18 @@ class TrackerNode(Node):
         self.segments_cli = self.create_client(
             GetLaneSegments, f"{prefix}/get_lane_segments", callback_group=self.client_group
         )
+        self.lanes_box_cli = self.create_client(
+            GetLanesInBox, f"{prefix}/get_lanes_in_box", callback_group=self.client_group
+        )
         self.intersection_cache: dict[int, bool] = {}
-        return TiledMap(self._fetch_tile, self._lane_query, size, res, min(100.0, size / 2), margin)
+        # The lane graph around the current tile (re-id along branches): segments cached by id
+        # across tiles; the path query is rebuilt over the lanes of each new tile's box.
+        self.lane_graph: dict[int, tuple[np.ndarray, list[int]]] = {}
+        self.graph_path_query: PathQuery | None = None
+        return TiledMap(
+            self._fetch_tile, self._lane_query, size, res, min(100.0, size / 2), margin,
+            path_query=self._lane_paths,
+        )  # fmt: skip
 
     def _call(self, client: Any, request: Any) -> Any:
         timeout = float(self.p["map_service_timeout_s"])
@@ -177,7 +198,42 @@ class TrackerNode(Node):
             city_name=str(self.p["city_name"]), center_x=float(center_xy[0]), center_y=float(center_xy[1]),
             size_m=float(size_m), resolution_m=float(resolution_m),
         )  # fmt: skip
-        return conv.tile_from_local_map(self._call(self.local_map_cli, req))
+        tile = conv.tile_from_local_map(self._call(self.local_map_cli, req))
+        if not self.config.association.reid_lane_paths:
+            return tile
+        # Lanes a path may run through: any started inside the tile and followed as far as
+        # reid_path_max_length_m, so a branch is not cut at the box edge.
+        radius_m = 0.5 * float(size_m) + self.config.association.reid_path_max_length_m
+        try:
+            self.graph_path_query = self._fetch_lane_graph(center_xy, radius_m)
+        except MapUnavailableError as exc:
+            self.graph_path_query = None
+            self.get_logger().warning(f"lane graph: {exc}; no lane-graph re-id until the next tile")
+        return tile
+
+    def _fetch_lane_graph(self, center_xy: np.ndarray, radius_m: float) -> PathQuery:
+        """The lanes within ``radius_m`` (Manhattan) of the centre: one ``GetLanesInBox`` call,
+        then ``GetLaneSegments`` for the ids not cached yet (batched)."""
+        city = str(self.p["city_name"])
+        box = self._call(
+            self.lanes_box_cli,
+            GetLanesInBox.Request(
+                city_name=city, x=float(center_xy[0]), y=float(center_xy[1]), radius_m=float(radius_m)
+            ),
+        )
+        ids = list(dict.fromkeys(int(i) for i in box.lane_ids))
+        missing = [i for i in ids if i not in self.lane_graph]
+        for k in range(0, len(missing), LANE_IDS_PER_CALL):
+            req = GetLaneSegments.Request(city_name=city, ids=missing[k : k + LANE_IDS_PER_CALL])
+            self.lane_graph.update(conv.lane_graph_from_segments(self._call(self.segments_cli, req)))
+        local = [i for i in ids if i in self.lane_graph]
+        return path_query_from_lane_graph(
+            {i: self.lane_graph[i][0] for i in local}, {i: self.lane_graph[i][1] for i in local}
+        )
+
+    def _lane_paths(self, xy: np.ndarray, direction: np.ndarray, length_m: float) -> list[np.ndarray]:
+        query = self.graph_path_query
+        return [] if query is None else query(xy, direction, length_m)
 
     def _lane_query(self, xy: np.ndarray) -> LaneInfo:
         req = GetNearestCenterline.Request(

@@ -5,12 +5,14 @@ few dozen lane directions. Raster look-ups are answered from a cached local tile
 vehicle (pure numpy indexing); the tile is refetched when the ego vehicle moves towards its edge.
 A tile comes either from a local ``argo_map_server.core.ArgoverseMap`` (``tile_from_argoverse_map``)
 or from the map server's ``GetLocalMap`` service (the node builds it from the response).
-Lane directions go to a ``LaneQuery`` callable (the local map, or the map server's services).
+Lane directions go to a ``LaneQuery`` callable (the local map, or the map server's services);
+lane-graph branches to a ``PathQuery`` (``path_query_from_lane_graph``: over a whole local map, or
+over the lanes the node fetched from the map server around its tile).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -339,22 +341,69 @@ def lane_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> LaneQ
     return query
 
 
-def path_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> PathQuery:
-    """``paths_ahead`` on an ``ArgoverseMap``'s lane graph, starting at the lanes containing the
-    point (else the nearest lane). The graph is read once, at the first query."""
-    kw = {} if city_name is None else {"city_name": city_name}
-    graph: list[tuple[dict[int, NDArrayFloat], dict[int, list[int]]]] = []
+StartLanes = Callable[[NDArrayFloat], Sequence[int]]  # xy (2,) -> ids of the lanes a path starts on
+
+
+def lanes_near_point(centerlines: Mapping[int, NDArrayFloat], max_distance_m: float) -> StartLanes:
+    """Ids of the lanes whose centerline passes within ``max_distance_m`` of a point, beside the
+    lane (a point before its start or past its end, like one outside the lane polygon's end
+    edges, does not count): one vectorised distance over all segments of all lanes (stacked
+    once, here)."""
+    ids = list(centerlines)
+    lines = [np.asarray(centerlines[i], dtype=np.float64)[:, :2] for i in ids]
+    n_seg = np.array([max(len(x) - 1, 0) for x in lines], dtype=np.intp)
+    owner = np.repeat(np.arange(len(ids)), n_seg)
+    a = np.concatenate([x[:-1] for x in lines] + [np.zeros((0, 2))])
+    seg = np.concatenate([np.diff(x, axis=0) for x in lines] + [np.zeros((0, 2))])
+    inv_len2 = 1.0 / np.maximum((seg * seg).sum(1), 1e-12)
+    last = np.cumsum(n_seg) - 1
+    first = last - n_seg + 1
+    is_first = np.zeros(len(seg), dtype=bool)
+    is_last = np.zeros(len(seg), dtype=bool)
+    is_first[first[n_seg > 0]] = True
+    is_last[last[n_seg > 0]] = True
+    r2 = float(max_distance_m) ** 2
+
+    def near(xy: NDArrayFloat) -> list[int]:
+        rel = np.asarray(xy, dtype=np.float64)[:2] - a
+        t_line = (rel * seg).sum(1) * inv_len2
+        t = np.clip(t_line, 0.0, 1.0)
+        off = rel - t[:, None] * seg
+        hit = ((off * off).sum(1) <= r2) & ~(is_first & (t_line < 0.0)) & ~(is_last & (t_line > 1.0))
+        return [ids[n] for n in np.unique(owner[hit]).tolist()]
+
+    return near
+
+
+def path_query_from_lane_graph(
+    centerlines: Mapping[int, NDArrayFloat],
+    successors: Mapping[int, Sequence[int]],
+    start_lanes: StartLanes | None = None,
+    start_distance_m: float = 2.0,
+) -> PathQuery:
+    """``paths_ahead`` on a lane graph (centerlines + successors by lane id), starting at the lanes
+    ``start_lanes(xy)`` names (default: those whose centerline passes within ``start_distance_m``
+    of the point, about half a lane: the same branches as lane-polygon containment for 99 % of
+    the labelled cars sampled on dev logs 1, 51, 60; none far from every lane). Successors
+    outside the graph end a path."""
+    start = lanes_near_point(centerlines, start_distance_m) if start_lanes is None else start_lanes
 
     def query(xy: NDArrayFloat, direction: NDArrayFloat, length_m: float) -> list[NDArrayFloat]:
+        ids = [i for i in start(xy) if i in centerlines]
+        return paths_ahead(centerlines, successors, ids, xy, direction, length_m)
+
+    return query
+
+
+def path_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> PathQuery:
+    """``path_query_from_lane_graph`` on an ``ArgoverseMap``'s lane graph, starting at the lanes
+    whose polygon contains the point (else the nearest lane). The graph is read once, at the
+    first query."""
+    kw = {} if city_name is None else {"city_name": city_name}
+    built: list[PathQuery] = []
+
+    def start_lanes(xy: NDArrayFloat) -> list[int]:
         try:
-            if not graph:
-                segments = argo_map.lane_segments(city_name)
-                graph.append(
-                    (
-                        {i: seg.centerline for i, seg in segments.items()},
-                        {i: list(seg.successors) for i, seg in segments.items()},
-                    )
-                )
             ids = argo_map.get_lane_segments_containing_xy(float(xy[0]), float(xy[1]), **kw)
             if not ids:
                 ids = [
@@ -362,10 +411,18 @@ def path_query_from_argoverse_map(argo_map: Any, city_name: str | None) -> PathQ
                 ]
         except Exception as exc:  # the map's own errors vary by format; keep the cause
             raise MapUnavailableError(f"lane path query failed: {exc}") from exc
-        centerlines, successors = graph[0]
-        return paths_ahead(
-            centerlines, successors, [i for i in ids if i in centerlines], xy, direction, length_m
-        )
+        return list(ids)
+
+    def query(xy: NDArrayFloat, direction: NDArrayFloat, length_m: float) -> list[NDArrayFloat]:
+        if not built:
+            try:
+                segments = argo_map.lane_segments(city_name)
+                centerlines = {i: seg.centerline for i, seg in segments.items()}
+                successors = {i: list(seg.successors) for i, seg in segments.items()}
+            except Exception as exc:  # the map's own errors vary by format; keep the cause
+                raise MapUnavailableError(f"lane path query failed: {exc}") from exc
+            built.append(path_query_from_lane_graph(centerlines, successors, start_lanes))
+        return built[0](xy, direction, length_m)
 
     return query
 
