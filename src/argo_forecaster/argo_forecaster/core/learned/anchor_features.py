@@ -56,7 +56,7 @@ class LaneAnchorHParams:
     dropout: float = 0.0
     epochs: int = 25
     batch_size: int = 128
-    lr: float = 3e-3
+    lr: float = 1e-3  # train holdout, 2 seeds each: 3e-3 -> 1e-3 K=6 minFDE 1.59 -> 1.49, MR 0.226 -> 0.202
     weight_decay: float = 1e-4
     reg_weight: float = 1.0
     nms_distance_m: float = 1.5
