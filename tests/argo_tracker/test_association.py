@@ -121,6 +121,27 @@ def test_fragment_ahead_of_a_pulling_away_car_starts_no_track() -> None:
     assert not _inside_track_boxes(np.array([[0.0, 6.5], [3.5, 0.0]]), [tr], box, 1.75).any()
 
 
+def test_car_merged_with_a_roadside_obstacle_starts_no_track_ahead_of_its_own() -> None:
+    """association.suppress_margin_m = 2.25 (half a car): a car passing a static obstacle at the
+    lane edge splits into its rear (kept by its track) and its front merged with the obstacle,
+    4.04 m ahead of the track: no birth there (1.75 m let one through, which then took the car).
+    The next car in the queue (6.5 m on) and the car in the next lane are still born."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, _inside_track_boxes
+
+    cfg = TrackerConfig()
+    box, margin = cfg.detection.box_size_m, cfg.association.suppress_margin_m
+    tr = Track(
+        4, motion.make_kalman_filter(np.array([-77.77, -1.89])), 0.6, 0.0, np.zeros((3, 2)), 0, 12, hits=88
+    )
+    front = np.array([[-73.73, -1.59]])
+    assert not _inside_track_boxes(front, [tr], box, 1.75)[0]
+    assert _inside_track_boxes(front, [tr], box, margin)[0]
+    others = np.array([[-77.77 + 6.5, -1.89], [-77.77, -1.89 + 3.5]])
+    assert not _inside_track_boxes(others, [tr], box, margin).any()
+
+
 def test_hidden_moving_car_found_along_its_path_not_in_the_next_lane() -> None:
     """Re-identification along the path (association.reid_along_fraction / reid_lateral_gate_m):
     a car hidden for 5 s at 8 m/s comes back 9 m ahead of its prediction (its speed was

@@ -63,7 +63,7 @@ tracker_node:
     association.min_hits: 2
     association.report_coasting: true
     association.suppress_births_in_tracks: true
-    association.suppress_margin_m: 1.75
+    association.suppress_margin_m: 2.25
     association.drop_duplicate_tracks: true
     association.duplicate_overlap: 1.0
     association.reid_max_frames: 90

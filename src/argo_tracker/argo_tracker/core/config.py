@@ -106,8 +106,10 @@ class AssociationConfig:
     #: it starts no new track.
     suppress_births_in_tracks: bool = True
     #: ... the footprint grown by this much along the track's heading (a car split into its front
-    #: and rear ends while it pulls away).
-    suppress_margin_m: float = 1.75
+    #: and rear ends while it pulls away, or passing a roadside obstacle: its front merged with the
+    #: obstacle lies ~4 m ahead of the rear its track keeps). Half a car: the next car in the
+    #: queue (>= 6 m centre to centre) is still born.
+    suppress_margin_m: float = 2.25
     #: Two tracks matched this sweep with one's centre inside the other's box footprint (scaled
     #: by ``duplicate_overlap``) follow fragments of one car: the weaker (fewer hits, then the
     #: younger id) is dropped.
