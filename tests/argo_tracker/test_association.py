@@ -49,8 +49,29 @@ def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
     assert len(first.matches) == 0
     rec = tracker._recover(first, np.zeros((1, 2)), dets)
     assert rec.matches.tolist() == [[0, 0]] and len(rec.unmatched_detections) == 0
-    tracker.tracks[0].hits = 2  # a young track does not get the wider gate
+    tracker.tracks[0].hits = 1  # a track born last sweep does not get the wider gate
     assert len(tracker._recover(first, np.zeros((1, 2)), dets).matches) == 0
+
+
+def test_recovery_pass_keeps_a_two_hit_track_whose_first_velocity_was_wrong() -> None:
+    """association.recovery_min_hits = 2: a distant car born on a single face and seen next as
+    an L (centroid jump: a first velocity of ~15 m/s the wrong way) is predicted 4.3 m off its
+    next detection; the second pass still gives it the detection, so it keeps its reported id."""
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.detection import Detections
+    from argo_tracker.core.motion import make_kalman_filter
+    from argo_tracker.core.tracker import Track, Tracker
+
+    cfg = TrackerConfig()
+    assert cfg.association.recovery_min_hits == 2
+    tracker = Tracker(cfg, None)
+    pred = np.array([[-0.04, -56.54]])
+    tracker.tracks = [Track(11, make_kalman_filter(pred[0]), 0.8, 0.0, np.zeros((3, 2)), 0, 64, hits=2)]
+    dets = Detections(center_m=np.array([[1.79, -52.70, 0.8]]))
+    first = associate(pred, dets.center_m[:, :2], cfg.association.gate_m)
+    assert len(first.matches) == 0  # 4.25 m: outside the association gate
+    rec = tracker._recover(first, pred, dets)
+    assert rec.matches.tolist() == [[0, 0]]
 
 
 def _dets(xy: list[tuple[float, float]]):  # type: ignore[no-untyped-def]

@@ -58,7 +58,7 @@ tracker_node:
     detection.box_size_m: [4.5, 1.9, 1.6]
     association.gate_m: 3.5
     association.recovery_gate_m: 6.0
-    association.recovery_min_hits: 3
+    association.recovery_min_hits: 2
     association.max_coast_frames: 5
     association.min_hits: 2
     association.report_coasting: true

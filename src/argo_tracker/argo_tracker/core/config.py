@@ -94,9 +94,10 @@ class DetectionConfig:
 class AssociationConfig:
     gate_m: float = 3.5
     #: Second pass for tracks with at least ``recovery_min_hits`` hits left unmatched: this wider
-    #: gate against the detections left unmatched (0 or <= gate_m: off).
+    #: gate against the detections left unmatched (0 or <= gate_m: off). Two hits: a track's first
+    #: velocity (a single face seen next as an L: a centroid jump) can be metres off.
     recovery_gate_m: float = 6.0
-    recovery_min_hits: int = 3
+    recovery_min_hits: int = 2
     max_coast_frames: int = 5
     #: A track is reported once it has this many hits (1: report at birth).
     min_hits: int = 2
