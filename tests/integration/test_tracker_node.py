@@ -196,6 +196,7 @@ def _assert_lane_paths_as_local_map(tracker, log, map_dir: Path) -> None:
     from argo_map_server.core import ArgoverseMap
     from argo_tracker.core.map_access import local_tracker_map
 
+    assert tracker.wait_for_lane_graph(10.0)
     assert tracker.tiled_map.n_fetches >= 1 and tracker.lane_graph
     local = local_tracker_map(ArgoverseMap.load(map_dir), None)
     n_paths = 0
@@ -294,6 +295,7 @@ def test_tracker_fetches_the_lane_graph_with_each_tile(ros_node) -> None:
     try:
         tmap = tracker.tiled_map
         tmap.prepare(np.array([0.0, -20.0]))
+        assert tracker.wait_for_lane_graph(5.0)  # fetched off the tracking thread
         assert box_calls == [(0.0, -20.0, 80.0)] and segment_calls == [[1, 2, 3]]
         paths = tmap.lane_paths(np.array([0.4, -20.0]), north, 50.0)
         assert sorted(np.round(p[-1]).tolist() for p in paths) == [[-40.0, 8.0], [0.0, 40.0]]
@@ -301,11 +303,13 @@ def test_tracker_fetches_the_lane_graph_with_each_tile(ros_node) -> None:
         assert tmap.lane_paths(np.array([20.0, -20.0]), north, 50.0) == []  # off every lane
         # The next tile (far east): only the new lane is fetched.
         tmap.prepare(np.array([480.0, -20.0]))
+        assert tracker.wait_for_lane_graph(5.0)
         assert box_calls[-1] == (480.0, -20.0, 80.0) and segment_calls[-1] == [4]
         assert len(tmap.lane_paths(np.array([500.0, -20.0]), north, 20.0)) == 1
         # A failing lane-graph call: the tile is still taken, with no branches, and no error.
         fail_box[0] = True
         tmap.prepare(np.array([0.0, -20.0]))
+        assert tracker.wait_for_lane_graph(5.0)
         assert tmap.n_fetches == 3 and tmap.tile is not None
         assert np.allclose(tmap.tile.center_xy, [0.0, -20.0])
         assert tmap.lane_paths(np.array([0.4, -20.0]), north, 50.0) == []

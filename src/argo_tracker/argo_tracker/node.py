@@ -172,8 +172,13 @@ class TrackerNode(Node):
         self.intersection_cache: dict[int, bool] = {}
         # The lane graph around the current tile (re-id along branches): segments cached by id
         # across tiles; the path query is rebuilt over the lanes of each new tile's box.
+        # It is fetched off the tracking thread (the first tile's graph takes ~0.3 s): until it
+        # arrives the previous tile's graph keeps answering.
         self.lane_graph: dict[int, tuple[np.ndarray, list[int]]] = {}
         self.graph_path_query: PathQuery | None = None
+        self._graph_lock = threading.Lock()
+        self._graph_job: tuple[np.ndarray, float] | None = None
+        self._graph_thread: threading.Thread | None = None
         return TiledMap(
             self._fetch_tile, self._lane_query, size, res, min(100.0, size / 2), margin,
             path_query=self._lane_paths,
@@ -204,12 +209,38 @@ class TrackerNode(Node):
         # Lanes a path may run through: any started inside the tile and followed as far as
         # reid_path_max_length_m, so a branch is not cut at the box edge.
         radius_m = 0.5 * float(size_m) + self.config.association.reid_path_max_length_m
-        try:
-            self.graph_path_query = self._fetch_lane_graph(center_xy, radius_m)
-        except MapUnavailableError as exc:
-            self.graph_path_query = None
-            self.get_logger().warning(f"lane graph: {exc}; no lane-graph re-id until the next tile")
+        with self._graph_lock:  # the latest tile's request replaces one not started yet
+            self._graph_job = (np.array(center_xy[:2], dtype=np.float64), radius_m)
+            if self._graph_thread is None:
+                self._graph_thread = threading.Thread(target=self._lane_graph_worker, daemon=True)
+                self._graph_thread.start()
         return tile
+
+    def _lane_graph_worker(self) -> None:
+        while True:
+            with self._graph_lock:
+                job, self._graph_job = self._graph_job, None
+                if job is None:
+                    self._graph_thread = None
+                    return
+            try:
+                self.graph_path_query = self._fetch_lane_graph(*job)
+            except MapUnavailableError as exc:
+                self.graph_path_query = None
+                self.get_logger().warning(f"lane graph: {exc}; no lane-graph re-id until the next tile")
+            except Exception as exc:  # never let the fetch thread die silently (e.g. node shut down)
+                self.graph_path_query = None
+                self.get_logger().error(f"lane graph fetch failed: {exc!r}")
+
+    def wait_for_lane_graph(self, timeout_s: float) -> bool:
+        """Block until no lane-graph fetch is running (True) or ``timeout_s`` passed (False)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._graph_lock:
+                if self._graph_thread is None:
+                    return True
+            time.sleep(0.01)
+        return False
 
     def _fetch_lane_graph(self, center_xy: np.ndarray, radius_m: float) -> PathQuery:
         """The lanes within ``radius_m`` (Manhattan) of the centre: one ``GetLanesInBox`` call,
