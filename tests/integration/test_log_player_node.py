@@ -197,6 +197,32 @@ def test_pause_step_resume_services(fixture_log: Path, ros_node, spin) -> None:
         player.destroy_node()
 
 
+def test_resume_waits_for_every_subscriber_to_match(fixture_log: Path, ros_node, spin) -> None:
+    """~/resume first waits until the player's publishers have matched every subscriber the
+    graph shows; one that can never match (a reliable reader of the best-effort LiDAR topic) is
+    named in the reply after ``resume_match_timeout_s`` and the replay still starts."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    player = _player(
+        fixture_log, rate=1.0, start_paused=True, sensors=["lidar", "poses"], publish_clock=False,
+        resume_match_timeout_s=0.5,
+    )  # fmt: skip
+    try:
+        clouds: list[PointCloud2] = []
+        ros_node.create_subscription(PointCloud2, "/argo/lidar/points", clouds.append, SENSOR_QOS)
+        reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        ros_node.create_subscription(PointCloud2, "/argo/lidar/points", lambda _m: None, reliable)
+        nodes = [player, ros_node]
+        assert spin(nodes, lambda: player.count_subscribers("/argo/lidar/points") == 2, timeout_s=15)
+        _wait_matched(player, spin, nodes, ["/argo/lidar/points"])
+        assert player._wait_subscribers_matched(0.0) == ["/argo/lidar/points"]  # 1 of 2 matched
+        r = _call(ros_node, spin, nodes, ros_node.create_client(Trigger, "/log_player/resume"))
+        assert r.success and r.message == "resumed (not matched after 0.5 s: /argo/lidar/points)"
+        assert spin(nodes, lambda: len(clouds) >= 2, timeout_s=5)  # replaying all the same
+    finally:
+        player.destroy_node()
+
+
 def _node_cmd() -> list[str]:
     exe = Path(sys.executable).with_name("log_player_node")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "argo_log_player.node"]

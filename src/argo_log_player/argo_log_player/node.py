@@ -10,6 +10,7 @@ from __future__ import annotations
 import gc
 import importlib
 import sys
+import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -79,6 +80,12 @@ class LogPlayerNode(Node):
         queue_size = int(param("queue_size", 64, "read-ahead queue length (frames)"))
         start_paused = bool(
             param("start_paused", False, "wait for ~/resume or ~/step before the first frame")
+        )
+        self.resume_match_timeout_s = number(
+            "resume_match_timeout_s",
+            3.0,
+            "~/resume first waits up to this long until every subscriber the ROS graph shows on our "
+            "topics is matched to our publisher (one discovered but not yet matched would miss frames)",
         )
         priority = int(
             param(
@@ -182,9 +189,29 @@ class LogPlayerNode(Node):
         return resp
 
     def _on_resume(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        unmatched = self._wait_subscribers_matched(self.resume_match_timeout_s)
         self.replayer.resume()
         resp.success, resp.message = True, "resumed"
+        if unmatched:
+            resp.message += (
+                f" (not matched after {self.resume_match_timeout_s:.1f} s: {', '.join(unmatched)})"
+            )
+            self.get_logger().warning(f"resumed with subscribers not matched yet on {', '.join(unmatched)}")
         return resp
+
+    def _wait_subscribers_matched(self, timeout_s: float) -> list[str]:
+        """Wait until each publisher has matched every subscriber the graph knows of on its
+        topic (discovery is not symmetric: a subscriber seen by others may not be matched to us
+        yet); returns the topics still short at the deadline (e.g. a subscriber with an
+        incompatible QoS never matches)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            short = [
+                t for t, p in self.pubs.items() if p.get_subscription_count() < self.count_subscribers(t)
+            ]
+            if not short or time.monotonic() >= deadline:
+                return short
+            time.sleep(0.02)
 
     def _on_step(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         event = self.replayer.step()

@@ -14,4 +14,5 @@ log_player:
     base_frame: base_link
     queue_size: 64              # read-ahead frames
     start_paused: false         # wait for ~/resume or ~/step
+    resume_match_timeout_s: 3.0 # ~/resume first waits this long for every graph subscriber to match
     realtime_priority: 0        # SCHED_FIFO priority of the publisher thread (needs CAP_SYS_NICE); 0 = normal
