@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from tracker_fixtures import detections_at
 
 from argo_tracker.core.association import associate
 
@@ -74,18 +75,6 @@ def test_recovery_pass_keeps_a_two_hit_track_whose_first_velocity_was_wrong() ->
     assert rec.matches.tolist() == [[0, 0]]
 
 
-def _dets(xy: list[tuple[float, float]]):  # type: ignore[no-untyped-def]
-    from argo_tracker.core.detection import Detections
-
-    c = np.array([[x, y, 0.8] for x, y in xy]).reshape(-1, 3)
-    return Detections(
-        center_m=c,
-        points_yaw_rad=np.zeros(len(c)),
-        num_points=np.full(len(c), 20, dtype=np.int64),
-        points_xy=[np.array([[x, y], [x + 0.5, y], [x, y + 0.5]]) for x, y in xy],
-    )
-
-
 def test_lost_track_gets_its_id_back_after_a_gap() -> None:
     """Re-identification (association.reid_max_frames): a lost track's predicted position gate
     revives it with its old id; a detection far from every lost track starts a new id."""
@@ -104,7 +93,7 @@ def test_lost_track_gets_its_id_back_after_a_gap() -> None:
     tracker._next_id = 8
     for _ in range(10):  # one second hidden: the car is predicted 10 m on
         motion.predict(lost.kf, 0.1)
-    dets = _dets([(10.8, 0.3), (30.0, 5.0)])
+    dets = detections_at([(10.8, 0.3), (30.0, 5.0)])
     revived, new = tracker._reidentify(np.array([0, 1]), dets, 1_000_000_000)
     assert revived.tolist() == [0] and new.tolist() == [1]
     assert tracker.tracks == [lost] and tracker.lost == []
@@ -123,7 +112,7 @@ def test_reid_gate_caps_the_distance() -> None:
     kf = motion.make_kalman_filter(np.zeros(2))
     kf.P = np.eye(4) * 400.0  # very uncertain: the Mahalanobis gate alone would accept 5 m
     tracker.lost = [Track(3, kf, 0.8, 0.0, np.zeros((3, 2)), 0, 20, hits=12, misses=9)]
-    revived, new = tracker._reidentify(np.array([0]), _dets([(5.0, 0.0)]), 1)
+    revived, new = tracker._reidentify(np.array([0]), detections_at([(5.0, 0.0)]), 1)
     assert len(revived) == 0 and new.tolist() == [0] and len(tracker.lost) == 1
 
 
@@ -181,10 +170,10 @@ def test_hidden_moving_car_found_along_its_path_not_in_the_next_lane() -> None:
     tracker = Tracker(cfg, None)
     tracker.lost = [lost_track()]
     t_ns = 5_000_000_000
-    beside = _dets([(3.2, -42.0)])  # Mahalanobis d2 ~ 2.3: inside the chi2 gate
+    beside = detections_at([(3.2, -42.0)])  # Mahalanobis d2 ~ 2.3: inside the chi2 gate
     revived, new = tracker._reidentify(np.array([0]), beside, t_ns)
     assert len(revived) == 0 and new.tolist() == [0]
-    ahead = _dets([(0.3, -49.0)])  # 9 m on: beyond the chi2 gate, within 25 % of the 40 m travelled
+    ahead = detections_at([(0.3, -49.0)])  # 9 m on: beyond the chi2 gate, within 25 % of the 40 m travelled
     revived, new = tracker._reidentify(np.array([0]), ahead, t_ns)
     assert revived.tolist() == [0] and tracker.tracks[0].track_id == 3
     cfg.association.reid_along_fraction = 0.0  # without the along-path gate: a new id

@@ -4,10 +4,10 @@ and the re-identification of a car that turned in an intersection while hidden."
 from __future__ import annotations
 
 import numpy as np
+from tracker_fixtures import detections_at
 
 from argo_tracker.core import motion
 from argo_tracker.core.config import TrackerConfig
-from argo_tracker.core.detection import Detections
 from argo_tracker.core.lane_paths import path_predictions, paths_ahead, point_at_arc, project_onto_polyline
 from argo_tracker.core.map_access import (
     lanes_near_point,
@@ -71,16 +71,6 @@ def test_path_predictions_place_the_car_on_each_branch() -> None:
     assert abs(along[1, 0] - (0.5 * np.pi * 8.0 - 10.0)) < 0.2
 
 
-def _dets(xy: list[tuple[float, float]]) -> Detections:
-    c = np.array([[x, y, 0.8] for x, y in xy]).reshape(-1, 3)
-    return Detections(
-        center_m=c,
-        points_yaw_rad=np.zeros(len(c)),
-        num_points=np.full(len(c), 20, dtype=np.int64),
-        points_xy=[np.array([[x, y], [x + 0.5, y], [x, y + 0.5]]) for x, y in xy],
-    )
-
-
 def _lost_north(track_id: int, hidden_s: float, speed_mps: float) -> Track:
     """A car last seen 15 m before the junction heading north, hidden for ``hidden_s``."""
     seen = np.array([0.0, -15.0])
@@ -106,7 +96,9 @@ def test_car_that_turned_while_hidden_gets_its_id_back() -> None:
         cfg.association.reid_lane_paths = use_paths
         tracker = Tracker(cfg, None)
         tracker.lost = [_lost_north(7, 2.0, 8.8)]
-        revived, _ = tracker._reidentify(np.array([0, 1]), _dets([tuple(left_birth), (3.6, 2.6)]), t_ns)
+        revived, _ = tracker._reidentify(
+            np.array([0, 1]), detections_at([tuple(left_birth), (3.6, 2.6)]), t_ns
+        )
         assert revived.tolist() == expected
     assert tracker.lost[0].track_id == 7
 
@@ -127,7 +119,7 @@ def test_competing_lost_tracks_resolved_globally() -> None:
         car_8.paths = []
         tracker.lost = [car_8, car_7]
         births = [turn_birth, straight_birth]
-        dets = _dets([births[k] for k in order])
+        dets = detections_at([births[k] for k in order])
         ok, _ = tracker._reid_gate(dets.center_m[:, :2], t_ns)
         assert ok[0].all() and ok[1].tolist() == [k == 0 for k in order]  # car 7: the turn birth only
         revived, new = tracker._reidentify(np.array([0, 1]), dets, t_ns)
