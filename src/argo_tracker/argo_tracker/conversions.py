@@ -51,9 +51,11 @@ def tile_from_local_map(resp) -> MapTile:  # argo_msgs.srv.GetLocalMap.Response 
 def lane_graph_from_segments(resp) -> dict[int, tuple[np.ndarray, list[int]]]:
     """``GetLaneSegments`` response -> {lane id: (centerline (M, 2), successor ids)} of its valid
     segments (invalid ids are left out)."""
+    from argo_map_server.conversions import msgs_to_points
+
     return {
         int(s.id): (
-            np.array([(p.x, p.y) for p in s.centerline], dtype=np.float64).reshape(-1, 2),
+            msgs_to_points(s.centerline)[:, :2],
             [int(i) for i in s.successors],
         )
         for s, ok in zip(resp.segments, resp.valid)

@@ -71,14 +71,14 @@ class DetectionConfig:
     #: (``box_size_m`` length x width: pieces of one car, e.g. a distant car's rear face and roof
     #: edge; 0: off).
     merge_box_fit_distance_m: float = 3.5
-    #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
-    #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
-    #: cells is dropped (1.0 disables the test).
     #: Segments whose centres lie in one track's predicted box (grown by this on every side)
     #: merge when the union fits a vehicle (< 0: off).
     track_merge_margin_m: float = 0.3
     #: ... grown by this along the track's heading instead (a distant car's front and rear).
     track_merge_along_margin_m: float = 1.75
+    #: Points between the segmentation cap (roi.max_height_above_ground_m) and this height mark
+    #: tall structures; a segment with more than ``max_tall_fraction`` of its points under such
+    #: cells is dropped (1.0 disables the test).
     tall_cap_m: float = 3.0
     max_tall_fraction: float = 0.3
     #: Complete a partially seen segment towards the predefined box on the side hidden from the

@@ -226,8 +226,9 @@ def merge_fragments_in_boxes(
 
     ``box_xy`` (T, 2) and ``box_yaw_rad`` (T,) are the tracks' predicted footprints (the
     predefined box grown by ``margin_m`` across and ``along_margin_m`` (default: the same) along
-    the heading); a segment inside several goes to the nearest. The pieces of a box merge when their union still fits a vehicle (min-area rectangle
-    within ``max_length_m`` x ``max_width_m``). Segment statistics are vectorised; the loop runs
+    the heading); a segment inside several goes to the nearest. The pieces of a box merge when
+    their union still fits a vehicle (min-area rectangle within ``max_length_m`` x
+    ``max_width_m``). Segment statistics are vectorised; the loop runs
     over the few boxes holding two or more pieces.
     """
     t_xy = np.asarray(box_xy, dtype=np.float64).reshape(-1, 2)
