@@ -139,6 +139,23 @@ class AssociationConfig:
     #: turned in an intersection while hidden.
     reid_lane_paths: bool = True
     reid_path_max_length_m: float = 120.0
+    #: Re-id gates are tried in order of trust: a birth within ``gate_m`` of a lost track's
+    #: prediction, then the wider gates above, then the reach envelope below; a lost track only
+    #: takes a birth through a wider gate when no lost track reaches it through a tighter one
+    #: (a hidden car's tight gate is not outbid by an old track whose covariance has grown).
+    #: Reach envelope (< 0: off): a moving lost track can be anywhere along its path (lane-graph
+    #: branches, else straight on) from the near end of the along-path gate to where it gets
+    #: accelerating at this rate from its peak speed: [(1 - reid_along_fraction) v_now t,
+    #: v_peak t + a t^2 / 2 + gate_m], with v_peak the fastest of its last
+    #: ``reid_peak_speed_frames`` filtered speeds (a car whose speed estimate collapsed as it went
+    #: out of sight or lagged in a turn, or that sped up while hidden).
+    reid_envelope_accel_mps2: float = 2.0
+    reid_peak_speed_frames: int = 10
+    #: A track born within ``recovery_gate_m`` of an established observed track (its sibling: a
+    #: second fragment of that car) that the sibling loses to in the next sweeps (the sibling
+    #: unmatched, the young track matched within ``recovery_gate_m`` of it, at most this many
+    #: hits) hands its measurement to the sibling and goes (< 2: off).
+    sibling_handover_max_hits: int = 3
 
 
 @dataclass
@@ -322,6 +339,9 @@ DESCRIPTIONS: dict[str, str] = {
     "association.reid_lateral_gate_m": "re-id of a moving track: at most this far beside its predicted path (m)",
     "association.reid_lane_paths": "re-id moving tracks also along the lane-graph branches (turns) ahead of them",
     "association.reid_path_max_length_m": "lane-graph re-id: branches followed at most this far (m)",
+    "association.reid_envelope_accel_mps2": "re-id reach envelope: acceleration bound along the path (m/s^2; < 0 = off)",
+    "association.reid_peak_speed_frames": "re-id reach envelope: peak speed over this many recent observations",
+    "association.sibling_handover_max_hits": "a young track born beside an established one hands over to it when it loses its car (< 2: off)",
     "motion.model": "cv (constant velocity) | static",
     "motion.process_accel_std_mps2": "Kalman process noise: acceleration std (m/s^2)",
     "motion.measurement_pos_std_m": "Kalman measurement noise: position std (m)",

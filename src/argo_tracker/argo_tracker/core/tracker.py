@@ -31,7 +31,7 @@ from argo_tracker.core.detection import (
 )
 from argo_tracker.core.errors import PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
-from argo_tracker.core.lane_paths import path_predictions
+from argo_tracker.core.lane_paths import path_predictions, project_onto_polyline
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
 from argo_tracker.core.orientation import choose_heading
 from argo_tracker.core.roi import segments_on_driveable
@@ -57,6 +57,11 @@ class Track:
     #: ahead of that point (``association.reid_lane_paths``).
     seen_xy: NDArrayFloat = field(default_factory=lambda: np.full(2, np.nan))
     paths: list[NDArrayFloat] = field(default_factory=list)
+    #: Filtered velocities of its last observations (``association.reid_peak_speed_frames``):
+    #: the re-id reach envelope's peak speed.
+    recent_velocities: list[NDArrayFloat] = field(default_factory=list)
+    #: The established track it was born beside (a second fragment of that car?), or 0.
+    sibling_id: int = 0
 
     def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
         """Bookkeeping of detection ``j`` assigned to this track, after its filter update."""
@@ -67,6 +72,17 @@ class Track:
         self.num_points = int(dets.num_points[j])
         self.hits += 1
         self.misses = 0
+
+    def remember_velocity(self, n: int) -> None:
+        """Keep the filtered velocity of this observation (its first two are unreliable)."""
+        if n > 0 and self.hits >= 3:
+            self.recent_velocities.append(self.velocity_xy.copy())
+            del self.recent_velocities[:-n]
+
+    def peak_velocity(self) -> NDArrayFloat:
+        """The fastest of the recent filtered velocities, or the current one (2,)."""
+        vs = [*self.recent_velocities, self.velocity_xy]
+        return vs[int(np.argmax([float(np.hypot(v[0], v[1])) for v in vs]))]
 
     @property
     def xy(self) -> NDArrayFloat:
@@ -442,18 +458,21 @@ class Tracker:
         motion.update_batch(
             [self.tracks[i].kf for i in matched_t], dets.center_m[matched_d, :2], velocities, has_velocity
         )
+        ac = cfg.association
         for i, j in zip(matched_t.tolist(), matched_d.tolist()):
             self.tracks[i].observed(dets, j, timestamp_ns)
+            self.tracks[i].remember_velocity(ac.reid_peak_speed_frames)
         for i in assoc.unmatched_tracks:
             self.tracks[i].misses += 1
         points_yaw = np.full(len(self.tracks), np.nan)
         num_points = np.array([tr.num_points for tr in self.tracks], dtype=np.int64)
         if len(matched_t):
             points_yaw[matched_t] = dets.points_yaw_rad[matched_d]
-        ac = cfg.association
         dup = np.zeros(len(self.tracks), dtype=bool)
         if ac.drop_duplicate_tracks and len(self.tracks) >= 2:
             dup = duplicate_tracks(self.tracks, cfg.detection.box_size_m, ac.duplicate_overlap)
+        if ac.sibling_handover_max_hits >= 2 and len(self.tracks) >= 2:
+            dup |= self._hand_over_to_siblings(points_yaw, dup)
         alive = [k for k, tr in enumerate(self.tracks) if tr.misses <= ac.max_coast_frames and not dup[k]]
         if ac.reid_max_frames > 0:
             newly_lost = [
@@ -478,7 +497,8 @@ class Tracker:
             revived, new = self._reidentify(new, dets, timestamp_ns)
             points_yaw = np.r_[points_yaw, dets.points_yaw_rad[revived]]
             num_points = np.r_[num_points, dets.num_points[revived]]
-        for j in new:
+        siblings = self._siblings_of_births(dets.center_m[new, :2]) if len(new) else []
+        for j, sib in zip(new, siblings):
             kf = motion.make_kalman_filter(
                 dets.center_m[j, :2],
                 mc.model,
@@ -496,6 +516,7 @@ class Tracker:
                     int(timestamp_ns),
                     int(dets.num_points[j]),
                     seen_xy=dets.center_m[j, :2].copy(),
+                    sibling_id=sib,
                 )
             )
             self._next_id += 1
@@ -586,11 +607,10 @@ class Tracker:
 
         Returns the revived detections (their tracks are appended to ``self.tracks``, in order)
         and the detections left to start new tracks."""
-        ok, d2 = self._reid_gate(dets.center_m[new, :2], timestamp_ns)
+        ok, cost = self._reid_gate(dets.center_m[new, :2], timestamp_ns)
         if not ok.any():
             return np.zeros(0, dtype=np.int64), new
-        cost = np.where(ok, np.sqrt(d2), 1e6)
-        rows, cols = linear_sum_assignment(cost)
+        rows, cols = linear_sum_assignment(np.where(ok, cost, 1e6))
         keep = ok[rows, cols]
         rows, cols = rows[keep], cols[keep]
         for li, k in zip(rows, cols):
@@ -615,10 +635,10 @@ class Tracker:
         ]
         if not young or not self.lost:
             return
-        ok, d2 = self._reid_gate(np.array([self.tracks[k].xy for k in young]), timestamp_ns)
+        ok, cost = self._reid_gate(np.array([self.tracks[k].xy for k in young]), timestamp_ns)
         if not ok.any():
             return
-        rows, cols = linear_sum_assignment(np.where(ok, np.sqrt(d2), 1e6))
+        rows, cols = linear_sum_assignment(np.where(ok, cost, 1e6))
         keep = ok[rows, cols]
         for li, yi in zip(rows[keep], cols[keep]):
             old, y = self.lost[li], self.tracks[young[yi]]
@@ -632,21 +652,65 @@ class Tracker:
         taken = set(rows[keep].tolist())
         self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
 
+    def _siblings_of_births(self, xy: NDArrayFloat) -> list[int]:
+        """Per birth position (K, 2): the id of the nearest established track (at least
+        ``recovery_min_hits`` hits) observed this sweep within ``recovery_gate_m``, else 0."""
+        ac = self.config.association
+        est = [tr for tr in self.tracks if tr.misses == 0 and tr.hits >= max(ac.recovery_min_hits, 2)]
+        if ac.sibling_handover_max_hits < 2 or not est:
+            return [0] * len(xy)
+        d = np.hypot(*(xy[:, None, :] - np.array([tr.xy for tr in est])[None]).transpose(2, 0, 1))
+        k = np.argmin(d, axis=1)
+        return [est[n].track_id if d[i, n] <= ac.recovery_gate_m else 0 for i, n in enumerate(k)]
+
+    def _hand_over_to_siblings(self, points_yaw: NDArrayFloat, dup: np.ndarray) -> np.ndarray:
+        """A young track (at most ``sibling_handover_max_hits`` hits) observed this sweep whose
+        sibling (the established track it was born beside) went unmatched within
+        ``recovery_gate_m`` of it took that car's detection: the sibling takes the measurement
+        back and keeps its id. Returns (T,) bool: the young tracks to drop."""
+        ac = self.config.association
+        gone = np.zeros(len(self.tracks), dtype=bool)
+        index = {tr.track_id: k for k, tr in enumerate(self.tracks)}
+        for k, y in enumerate(self.tracks):
+            if dup[k] or not y.sibling_id or y.misses or y.hits > ac.sibling_handover_max_hits:
+                continue
+            s = index.get(y.sibling_id)
+            if s is None or dup[s] or gone[s]:
+                continue
+            old = self.tracks[s]
+            if old.misses == 0 or float(np.hypot(*(old.xy - y.xy))) > ac.recovery_gate_m:
+                continue
+            motion.update(old.kf, y.xy, None)
+            old.z_m, old.last_points_xy, old.num_points = y.z_m, y.last_points_xy, y.num_points
+            old.seen_xy = old.xy.copy()
+            old.last_seen_ns = y.last_seen_ns
+            old.hits += 1
+            old.misses = 0
+            points_yaw[s] = points_yaw[k]
+            gone[k] = True
+        return gone
+
     def _set_lane_paths(self, tr: Track, dt_s: float) -> None:
         """The lane-graph branches a moving track that just got lost may follow while hidden, from
-        where it was last seen, as far as it can travel in the re-id frames."""
+        where it was last seen, as far as it can travel in the re-id frames (at its peak speed,
+        accelerating, when the reach envelope is on)."""
         ac = self.config.association
         speed = float(np.hypot(*tr.velocity_xy))
-        if self.map is None or speed < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
+        peak = tr.peak_velocity() if ac.reid_envelope_accel_mps2 >= 0 else tr.velocity_xy
+        v_hi = max(speed, float(np.hypot(*peak)))
+        if self.map is None or v_hi < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
             tr.paths = []
             return
         horizon_s = (ac.max_coast_frames + ac.reid_max_frames) * dt_s
-        tr.paths = self.map.lane_paths(
-            tr.seen_xy, tr.velocity_xy, min(speed * horizon_s, ac.reid_path_max_length_m)
-        )
+        reach = v_hi * horizon_s + 0.5 * max(ac.reid_envelope_accel_mps2, 0.0) * horizon_s**2
+        direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
+        tr.paths = self.map.lane_paths(tr.seen_xy, direction, min(reach, ac.reid_path_max_length_m))
 
     def _reid_gate(self, xy: NDArrayFloat, timestamp_ns: int) -> tuple[np.ndarray, NDArrayFloat]:
-        """(ok (L, K), squared Mahalanobis distance (L, K)) of K positions vs the lost tracks."""
+        """(ok (L, K), assignment cost (L, K)) of K positions vs the lost tracks. The cost ranks
+        the gates by trust: within ``gate_m`` of the prediction (the distance), then the wider
+        gates (1e3 + the Mahalanobis distance), then the reach envelope (2e3 + the distance from
+        the middle of the reach interval), so a tighter gate always wins the assignment."""
         ac = self.config.association
         l_xy = np.array([tr.xy for tr in self.lost])
         diff = xy[None, :, :] - l_xy[:, None, :]  # (L, K, 2)
@@ -678,7 +742,44 @@ class Tracker:
                     ok_p &= lateral[li] > ac.reid_lateral_gate_m
                     d2[li] = np.where(ok_p, np.minimum(np.where(ok[li], d2[li], np.inf), d2_p), d2[li])
                     ok[li] |= ok_p
-        return ok, d2
+        cost = np.where(near, dist, 1e3 + np.sqrt(np.maximum(d2, 0.0)))
+        if ac.reid_envelope_accel_mps2 >= 0:
+            for n, tr in enumerate(self.lost):
+                ok_e, c_e = self._envelope_gate(tr, (timestamp_ns - tr.last_seen_ns) * 1e-9, xy)
+                ok_e &= ~ok[n]
+                cost[n] = np.where(ok_e, 2e3 + c_e, cost[n])
+                ok[n] |= ok_e
+        return ok, cost
+
+    def _envelope_gate(self, tr: Track, hidden_s: float, xy: NDArrayFloat) -> tuple[np.ndarray, NDArrayFloat]:
+        """(ok (K,), distance from the middle of the reach interval (K,)): positions on the lost
+        track's path (its lane-graph branches, else straight on from where it was last seen,
+        within ``reid_lateral_gate_m``) between ``1 - reid_along_fraction`` of the distance at its
+        current speed (the straight along-path gate's near end: the envelope reaches no further
+        back) and accelerating at ``reid_envelope_accel_mps2`` from its peak speed plus
+        ``gate_m``."""
+        ac = self.config.association
+        k = len(xy)
+        speed = float(np.hypot(*tr.velocity_xy))
+        peak = tr.peak_velocity()
+        v_hi = max(speed, float(np.hypot(*peak)))
+        if v_hi < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
+            return np.zeros(k, dtype=bool), np.zeros(k)
+        s_lo = (1.0 - ac.reid_along_fraction) * speed * hidden_s
+        s_hi = v_hi * hidden_s + 0.5 * ac.reid_envelope_accel_mps2 * hidden_s**2 + ac.gate_m
+        s_mid = 0.5 * (s_lo + s_hi)
+        if ac.reid_lane_paths and tr.paths:
+            arcs, offs = zip(*(project_onto_polyline(line, xy) for line in tr.paths))
+            arc, off = np.array(arcs), np.array(offs)  # (P, K)
+        else:
+            direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
+            u = direction / max(float(np.hypot(*direction)), 1e-9)
+            rel = xy - tr.seen_xy
+            arc = (rel @ u)[None]
+            off = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])[None]
+        inside = (arc >= s_lo) & (arc <= s_hi) & (off <= ac.reid_lateral_gate_m)
+        err = np.where(inside, np.abs(arc - s_mid), np.inf).min(axis=0)
+        return np.isfinite(err), np.where(np.isfinite(err), err, 0.0)
 
     def _lane_path_gate(
         self, tr: Track, travelled_m: float, xy: NDArrayFloat, inv_cov: NDArrayFloat
