@@ -19,6 +19,7 @@ from argo_common.core.forecasting_csv import read_forecasting_csv
 from argo_common.core.objects import ObjectState
 from argo_common.ros.conversions import objects_to_array_msg
 from argo_common.ros.qos import RELIABLE_QOS
+from argo_common.ros.run import stop_executor
 from argo_forecaster.core.data import split_files
 from argo_forecaster.core.metrics import fde
 from argo_forecaster.node import ForecasterNode
@@ -47,8 +48,8 @@ class Spinner:
             pass
 
     def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
+        # a tick may be waiting on a map service nobody spins any more: it ends at its timeout
+        stop_executor(self.executor, self.thread, timeout_s=30.0)
 
 
 def wait_for(predicate, timeout_s: float = 15.0) -> bool:
@@ -381,5 +382,44 @@ def test_one_bad_track_does_not_take_the_batch_down(rclpy_session) -> None:
         mixed = node._forecast_all([scene("a"), scene("bad"), scene("c")])
         assert calls["batch"] == 2
         assert [type(f).__name__ for f in mixed] == ["Forecast", "ValueError", "Forecast"]
+    finally:
+        node.destroy_node()
+
+
+def test_a_silent_map_server_costs_a_tick_one_timeout(ros_node) -> None:
+    """A map server that is up but never answers (here: its node is never spun): the tick's
+    batched request times out, and the tick's per-track misses and driveable-area tests are not
+    asked one by one (each would wait out its own timeout); the next tick asks again."""
+    from argo_forecaster.node import ServiceMap
+
+    ros_node.create_service(
+        GetCandidateCenterlines, "/argo/map_server/get_candidate_centerlines", lambda q, r: r
+    )
+    ros_node.create_service(FilterPoints, "/argo/map_server/filter_points", lambda q, r: r)
+    node = make_node(method="const_vel")
+    try:
+        sm = ServiceMap(node, "/argo/map_server", 0.1, "PIT")
+        assert wait_for(lambda: sm.cand.service_is_ready() and sm.filt.service_is_ready(), 10.0)
+        sent = {"cand": 0, "filt": 0}
+        for name in sent:
+            client = getattr(sm, name)
+            real = client.call_async
+
+            def counted(req, _real=real, _name=name):
+                sent[_name] += 1
+                return _real(req)
+
+            client.call_async = counted
+        trajs = [np.stack([np.arange(20.0) + i, np.zeros(20)], 1) for i in range(10)]
+        sm.begin_tick()
+        sm.prefetch(trajs, "PIT", 6)
+        assert sent == {"cand": 1, "filt": 0}
+        assert all(sm.get_candidate_centerlines_for_traj(t) == [] for t in trajs)
+        keep = sm.get_raster_layer_points_boolean(trajs[0], "driveable_area")
+        assert keep.shape == (20,) and keep.all()  # unknown: nothing pruned
+        assert sent == {"cand": 1, "filt": 0}
+        sm.begin_tick()
+        assert sm.get_candidate_centerlines_for_traj(trajs[0]) == []
+        assert sent == {"cand": 2, "filt": 0}
     finally:
         node.destroy_node()

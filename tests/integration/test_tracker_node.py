@@ -23,6 +23,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from argo_common.ros.conversions import msg_to_object_state, time_to_ns  # noqa: E402
 from argo_common.ros.qos import RELIABLE_QOS  # noqa: E402
+from argo_common.ros.run import stop_executor  # noqa: E402
 from argo_msgs.msg import TrackedObjectArray  # noqa: E402
 
 
@@ -78,8 +79,7 @@ class _Spinner:
         return True
 
     def stop(self) -> None:
-        self.executor.shutdown()
-        self.thread.join(timeout=10)
+        stop_executor(self.executor, self.thread)
 
 
 def replay_sweeps(log_dir: Path) -> list[int]:

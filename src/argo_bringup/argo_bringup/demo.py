@@ -218,6 +218,7 @@ def run_single_process(scene: dict[str, Any], args: argparse.Namespace, out: Pat
 
     from argo_bringup.core.pipeline import params_path, write_overrides
     from argo_bringup.recorder import BagRecorder
+    from argo_common.ros.run import stop_executor
     from argo_forecaster.node import ForecasterNode
     from argo_log_player.node import LogPlayerNode
     from argo_map_server.node import MapServerNode
@@ -260,12 +261,11 @@ def run_single_process(scene: dict[str, Any], args: argparse.Namespace, out: Pat
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
     finally:
+        stop_executor(executor)  # callbacks still queued or running finish before their nodes go
         for n in reversed(nodes):
             if isinstance(n, BagRecorder):
                 n.close()
-            executor.remove_node(n)
             n.destroy_node()
-        executor.shutdown()
         rclpy.try_shutdown()
     return {"single_process": 0}
 

@@ -79,7 +79,9 @@ class ServiceMap:
 
     ``prefetch`` asks candidate centerlines for every agent of a tick in one batched request;
     ``get_candidate_centerlines_for_traj`` then answers from it (keyed by the trajectory's last
-    point), with a single request on a miss."""
+    point), with a single request on a miss. Once a call of a tick gets no answer (server gone,
+    timed out), the rest of that tick asks nothing more (``begin_tick`` re-arms): a tick then
+    costs one timeout, not one per track."""
 
     def __init__(self, node: Node, prefix: str, timeout_s: float, city_name: str) -> None:
         group = ReentrantCallbackGroup()
@@ -93,9 +95,17 @@ class ServiceMap:
         self.default_city = city_name
         self._cache: dict[tuple[float, float], list[np.ndarray]] = {}
         self._driveable: dict[bytes, np.ndarray] = {}
+        self._down = False  # a call of this tick got no answer
+
+    def begin_tick(self) -> None:
+        """A new tick: the services are asked again even if the last tick got no answer."""
+        self._down = False
 
     def _call(self, client: Any, request: Any, timeout_s: float | None = None) -> Any:
+        if self._down:
+            return None
         if not client.service_is_ready():
+            self._down = True
             self.node.get_logger().warn(
                 f"map service {client.srv_name} not available", throttle_duration_sec=5.0
             )
@@ -105,6 +115,7 @@ class ServiceMap:
         future.add_done_callback(lambda _f: done.set())
         if not done.wait(self.timeout_s if timeout_s is None else timeout_s):
             client.remove_pending_request(future)
+            self._down = True
             self.node.get_logger().warn(f"map service {client.srv_name} timed out", throttle_duration_sec=5.0)
             return None
         resp = future.result()
@@ -338,6 +349,7 @@ class ForecasterNode(Node):
                 else resample_uniform(sc.agent.timestamps_s, sc.agent.xy, OBS_LEN)
                 for _, sc, _, _, _ in scenes
             ]
+            self.service_map.begin_tick()
             self.service_map.prefetch(trajs, self.city_name, max(self.k, 6))
             pool = getattr(self.forecaster, "candidate_pool", None)
             if pool is not None:  # nn_map_prune: one driveable-area request for every agent's pool
