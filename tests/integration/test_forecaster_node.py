@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.executors import MultiThreadedExecutor
+from _spinner import BackgroundSpinner
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
@@ -19,7 +18,6 @@ from argo_common.core.forecasting_csv import read_forecasting_csv
 from argo_common.core.objects import ObjectState
 from argo_common.ros.conversions import objects_to_array_msg
 from argo_common.ros.qos import RELIABLE_QOS
-from argo_common.ros.run import stop_executor
 from argo_forecaster.core.data import split_files
 from argo_forecaster.core.metrics import fde
 from argo_forecaster.node import ForecasterNode
@@ -28,28 +26,6 @@ from argo_msgs.srv import FilterPoints, GetCandidateCenterlines
 
 pytestmark = pytest.mark.ros
 SAMPLE = "3700"
-
-
-class Spinner:
-    """One MultiThreadedExecutor spinning the nodes in a background thread (the node calls map
-    services from its timer, so it needs more than one thread)."""
-
-    def __init__(self, nodes) -> None:
-        self.executor = MultiThreadedExecutor(num_threads=4)
-        for n in nodes:
-            self.executor.add_node(n)
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # executor shut down under us at teardown
-            pass
-
-    def close(self) -> None:
-        # a tick may be waiting on a map service nobody spins any more: it ends at its timeout
-        stop_executor(self.executor, self.thread, timeout_s=30.0)
 
 
 def wait_for(predicate, timeout_s: float = 15.0) -> bool:
@@ -116,7 +92,7 @@ def test_forecasts_for_a_replayed_csv(argoverse_data: Path, train_dir: Path, ros
     node = make_node(method="nn_map_prune", map_path=str(argoverse_data / "av1" / "maps" / "centerlines"),
                      city_name=table.city_name, train_data=str(train_dir))  # fmt: skip
     listener = Listener(ros_node)
-    spinner = Spinner([node, ros_node])
+    spinner = BackgroundSpinner([node, ros_node])
     try:
         frames = [f for f in csv_frames(path) if f[0] <= round(agent_ts[19] * 1e9)]
         replay(listener, frames)
@@ -148,7 +124,7 @@ def test_forecasts_for_a_replayed_csv(argoverse_data: Path, train_dir: Path, ros
         # bounded history: about 2 s per track
         assert max(len(h.t) for h in node.histories.tracks.values()) <= 21
     finally:
-        spinner.close()
+        spinner.stop()
         node.destroy_node()
 
 
@@ -156,7 +132,7 @@ def test_clock_jump_back_resets_and_vanished_tracks_drop(argoverse_data: Path, r
     path = argoverse_data / "av1" / "forecasting" / "sample" / f"{SAMPLE}.csv"
     node = make_node(method="const_vel", track_timeout_s=0.5, k=1)
     listener = Listener(ros_node)
-    spinner = Spinner([node, ros_node])
+    spinner = BackgroundSpinner([node, ros_node])
     try:
         frames = csv_frames(path)
         replay(listener, frames[:30])
@@ -179,7 +155,7 @@ def test_clock_jump_back_resets_and_vanished_tracks_drop(argoverse_data: Path, r
         listener.pub.publish(empty)
         assert wait_for(lambda: len(node.histories.tracks) == 0, 5.0)
     finally:
-        spinner.close()
+        spinner.stop()
         node.destroy_node()
 
 
@@ -222,7 +198,7 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node,
     node = make_node(method=method, city_name=table.city_name, train_data=str(train_dir),
                      service_timeout_s=2.0)  # fmt: skip
     listener = Listener(ros_node)
-    spinner = Spinner([node, ros_node])
+    spinner = BackgroundSpinner([node, ros_node])
     try:
         assert wait_for(lambda: node.service_map.cand.service_is_ready(), 10.0)
         replay(listener, csv_frames(path)[:20])
@@ -235,7 +211,7 @@ def test_service_map_is_batched(argoverse_data: Path, train_dir: Path, ros_node,
             assert max(filter_sizes) >= 2 * 48 * 30
             assert len(filter_sizes) <= node.n_published + 2
     finally:
-        spinner.close()
+        spinner.stop()
         node.destroy_node()
 
 
@@ -274,7 +250,7 @@ def test_with_the_real_map_server(argoverse_data: Path, train_dir: Path, ros_nod
     node = make_node(method="nn_map_prior_mg", city_name=table.city_name, train_data=str(train_dir),
                      service_timeout_s=3.0)  # fmt: skip
     listener = Listener(ros_node)
-    spinner = Spinner([node, server, ros_node])
+    spinner = BackgroundSpinner([node, server, ros_node])
     try:
         assert wait_for(
             lambda: node.service_map.cand.service_is_ready() and node.service_map.filt.service_is_ready()
@@ -308,7 +284,7 @@ def test_with_the_real_map_server(argoverse_data: Path, train_dir: Path, ros_nod
         offline = fde(local.predict(seq.scene, 6).trajectories, seq.gt_future_xy).min()
         assert fde(trajs, agent_xy[20:]).min() == pytest.approx(offline, abs=1.0)
     finally:
-        spinner.close()
+        spinner.stop()
         server.destroy_node()
         node.destroy_node()
 
@@ -327,7 +303,7 @@ def test_fed_by_the_real_log_player_looping(argoverse_data: Path, ros_node) -> N
     ])  # fmt: skip
     node = make_node(method="const_vel", k=1, input_topic="/argo/ground_truth/objects")
     listener = Listener(ros_node)
-    spinner = Spinner([player, node, ros_node])
+    spinner = BackgroundSpinner([player, node, ros_node])
     try:
         assert wait_for(lambda: node.histories.resets >= 1, 20.0), "the loop never reset the histories"
 
@@ -345,7 +321,7 @@ def test_fed_by_the_real_log_player_looping(argoverse_data: Path, ros_node) -> N
             truth = np.array([np.interp(t, agent_ts, agent_xy[:, 0]), np.interp(t, agent_ts, agent_xy[:, 1])])
             assert np.linalg.norm(start - truth) < 2.0
     finally:
-        spinner.close()
+        spinner.stop()
         player.destroy_node()
         node.destroy_node()
 

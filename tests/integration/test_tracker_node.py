@@ -6,8 +6,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,14 +14,13 @@ import pytest
 pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip("rclpy")
 
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from _spinner import BackgroundSpinner  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float32  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from argo_common.ros.conversions import msg_to_object_state, time_to_ns  # noqa: E402
 from argo_common.ros.qos import RELIABLE_QOS  # noqa: E402
-from argo_common.ros.run import stop_executor  # noqa: E402
 from argo_msgs.msg import TrackedObjectArray  # noqa: E402
 
 
@@ -58,30 +55,6 @@ def _stop(proc: subprocess.Popen) -> str:
     return out or ""
 
 
-class _Spinner:
-    """One MultiThreadedExecutor spinning the nodes in a thread for the whole test (the tracker
-    calls services from its worker); ``wait`` polls a predicate against a deadline."""
-
-    def __init__(self, nodes) -> None:
-        self.executor = MultiThreadedExecutor(num_threads=3)
-        for n in nodes:
-            self.executor.add_node(n)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
-
-    @staticmethod
-    def wait(predicate, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.05)
-        return True
-
-    def stop(self) -> None:
-        stop_executor(self.executor, self.thread)
-
-
 def replay_sweeps(log_dir: Path) -> list[int]:
     from argo_log_player.core import open_log
 
@@ -113,7 +86,7 @@ def test_log_player_to_tracker(replay_log, ros_node, map_source: str) -> None:
     ros_node.create_subscription(
         Float32, "/argo/tracker/step_ms", lambda m: step_ms.append(m.data), RELIABLE_QOS
     )
-    spinner = _Spinner([tracker, ros_node])
+    spinner = BackgroundSpinner([tracker, ros_node])
     try:
         if map_source == "map_server":  # wait for the services before the replay starts
             assert spinner.wait(lambda: tracker.local_map_cli.service_is_ready(), 30.0)
@@ -290,7 +263,7 @@ def test_tracker_fetches_the_lane_graph_with_each_tile(ros_node) -> None:
             Parameter("association.reid_path_max_length_m", value=60.0),
         ]
     )
-    spinner = _Spinner([tracker, ros_node])
+    spinner = BackgroundSpinner([tracker, ros_node])
     north = np.array([0.0, 1.0])
     try:
         tmap = tracker.tiled_map

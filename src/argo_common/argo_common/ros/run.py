@@ -13,28 +13,28 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 
 
-def stop_executor(
-    executor: Executor, spin_thread: threading.Thread | None = None, timeout_s: float = 10.0
-) -> bool:
-    """Shut ``executor`` down and wait (up to ``timeout_s``) for the callbacks it already started;
-    call it before destroying the executor's nodes. Returns whether everything finished in time.
+def stop_executor(executor: Executor, timeout_s: float = 10.0) -> bool:
+    """Let the callbacks ``executor`` already started finish (up to ``timeout_s``), drop the ones
+    still queued, then shut it down. Call it once nothing spins it any more (``spin()`` returned,
+    the spinning thread joined) and before destroying its nodes. Returns whether the running
+    callbacks finished in time.
 
-    Jazzy's ``Executor.shutdown`` returns without waiting for running callbacks, and a
-    ``MultiThreadedExecutor`` may still hold callbacks queued in its thread pool: one that runs
-    after its node is destroyed fails with ``InvalidHandle``, printed at interpreter exit as "The
-    following exception was never retrieved". Here the spinning thread (if any) is joined, queued
-    callbacks are cancelled and running ones are waited for.
+    Jazzy's ``Executor.shutdown`` does not wait for running callbacks and destroys the guard
+    condition they trigger when they end, and a ``MultiThreadedExecutor`` may still hold callbacks
+    queued in its thread pool: either way a callback fails with ``InvalidHandle`` ("The following
+    exception was never retrieved ..." at interpreter exit).
     """
+    finished = True
+    pool = getattr(executor, "_executor", None)  # a MultiThreadedExecutor's worker pool
+    if isinstance(pool, ThreadPoolExecutor):
+        drain = threading.Thread(
+            target=pool.shutdown, kwargs={"wait": True, "cancel_futures": True}, daemon=True
+        )
+        drain.start()
+        drain.join(timeout=timeout_s)
+        finished = not drain.is_alive()
     executor.shutdown(timeout_sec=0)
-    if spin_thread is not None:
-        spin_thread.join(timeout=timeout_s)
-    pool = getattr(executor, "_executor", None)  # the MultiThreadedExecutor's worker pool
-    if not isinstance(pool, ThreadPoolExecutor):
-        return spin_thread is None or not spin_thread.is_alive()
-    drain = threading.Thread(target=pool.shutdown, kwargs={"wait": True, "cancel_futures": True}, daemon=True)
-    drain.start()
-    drain.join(timeout=timeout_s)
-    return not drain.is_alive() and (spin_thread is None or not spin_thread.is_alive())
+    return finished
 
 
 def run_node(
