@@ -119,3 +119,11 @@ def test_births_beside_an_observed_track_record_it_as_sibling() -> None:
     tracker.tracks = [_live(2, (0.0, 0.0), 17, 0), _live(3, (30.0, 0.0), 17, 1)]
     # 3.2 m from track 2: its sibling; 2 m from track 3 (coasting, not observed) and 8 m from 2: none.
     assert tracker._siblings_of_births(np.array([[-3.2, 0.0], [28.0, 0.0], [8.0, 0.0]])) == [2, 0, 0]
+
+
+def test_a_car_in_the_next_lane_is_no_sibling() -> None:
+    """Two cars passing each other in opposite lanes (3.1 m apart across, 2.3 m along): the birth
+    beside established track 2 is not its fragment, so it never hands its car to track 2."""
+    tracker = Tracker(TrackerConfig(), None)
+    tracker.tracks = [_live(2, (0.0, 0.0), 40, 0)]
+    assert tracker._siblings_of_births(np.array([[-2.3, -3.1], [-2.3, -1.0]])) == [0, 2]

@@ -76,7 +76,7 @@ tracker_node:
     association.reid_lateral_gate_m: 1.75
     association.reid_lane_paths: true
     association.reid_path_max_length_m: 120.0
-    association.reid_envelope_accel_mps2: 2.0
+    association.reid_envelope_accel_mps2: 3.0
     association.reid_peak_speed_frames: 10
     association.sibling_handover_max_hits: 3
     motion.model: cv

@@ -149,7 +149,7 @@ class AssociationConfig:
     #: v_peak t + a t^2 / 2 + gate_m], with v_peak the fastest of its last
     #: ``reid_peak_speed_frames`` filtered speeds (a car whose speed estimate collapsed as it went
     #: out of sight or lagged in a turn, or that sped up while hidden).
-    reid_envelope_accel_mps2: float = 2.0
+    reid_envelope_accel_mps2: float = 3.0
     reid_peak_speed_frames: int = 10
     #: A track born within ``recovery_gate_m`` of an established observed track (its sibling: a
     #: second fragment of that car) that the sibling loses to in the next sweeps (the sibling

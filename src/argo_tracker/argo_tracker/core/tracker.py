@@ -654,12 +654,17 @@ class Tracker:
 
     def _siblings_of_births(self, xy: NDArrayFloat) -> list[int]:
         """Per birth position (K, 2): the id of the nearest established track (at least
-        ``recovery_min_hits`` hits) observed this sweep within ``recovery_gate_m``, else 0."""
+        ``recovery_min_hits`` hits) observed this sweep within ``recovery_gate_m`` of it and at
+        most ``reid_lateral_gate_m`` beside its heading (a fragment lies along the car; a car in
+        the next lane, the same or the other way, lies beside it), else 0."""
         ac = self.config.association
         est = [tr for tr in self.tracks if tr.misses == 0 and tr.hits >= max(ac.recovery_min_hits, 2)]
         if ac.sibling_handover_max_hits < 2 or not est:
             return [0] * len(xy)
-        d = np.hypot(*(xy[:, None, :] - np.array([tr.xy for tr in est])[None]).transpose(2, 0, 1))
+        rel = xy[:, None, :] - np.array([tr.xy for tr in est])[None]  # (K, E, 2)
+        yaw = np.array([tr.yaw_rad for tr in est])
+        lateral = np.abs(-rel[..., 0] * np.sin(yaw) + rel[..., 1] * np.cos(yaw))
+        d = np.where(lateral <= ac.reid_lateral_gate_m, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
         k = np.argmin(d, axis=1)
         return [est[n].track_id if d[i, n] <= ac.recovery_gate_m else 0 for i, n in enumerate(k)]
 
