@@ -28,13 +28,7 @@ pytestmark = pytest.mark.ros
 SAMPLE = "3700"
 
 
-def wait_for(predicate, timeout_s: float = 15.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
+wait_for = BackgroundSpinner.wait
 
 
 def csv_frames(path: Path) -> list[tuple[int, TrackedObjectArray]]:
