@@ -127,3 +127,21 @@ def test_a_car_in_the_next_lane_is_no_sibling() -> None:
     tracker = Tracker(TrackerConfig(), None)
     tracker.tracks = [_live(2, (0.0, 0.0), 40, 0)]
     assert tracker._siblings_of_births(np.array([[-2.3, -3.1], [-2.3, -1.0]])) == [0, 2]
+
+
+def test_envelope_revival_is_reported_once_confirmed() -> None:
+    """Revived through the envelope (the least trusted gate), the old id is not reported until a
+    second detection confirms it; a revival through the association gate is reported at once."""
+    tracker = Tracker(TrackerConfig(), None)
+    tracker.lost = [_collapsed(18)]
+    dets = detections_at([(0.2, -9.0)])
+    revived, _ = tracker._reidentify(np.array([0]), dets, 1_800_000_000)
+    tr = tracker.tracks[0]
+    assert revived.tolist() == [0] and tr.probation and not tracker._reported(tr)
+    tr.observed(dets, 0, 1_900_000_000)
+    assert not tr.probation and tracker._reported(tr)
+    tracker = Tracker(TrackerConfig(), None)
+    tracker.lost = [_collapsed(18)]
+    near = tracker.lost[0].xy + np.array([0.0, -1.0])
+    tracker._reidentify(np.array([0]), detections_at([tuple(near)]), 1_800_000_000)
+    assert not tracker.tracks[0].probation and tracker._reported(tracker.tracks[0])

@@ -62,6 +62,10 @@ class Track:
     recent_velocities: list[NDArrayFloat] = field(default_factory=list)
     #: The established track it was born beside (a second fragment of that car?), or 0.
     sibling_id: int = 0
+    #: Revived through the reach envelope (the least trusted re-id gate): not reported until a
+    #: second detection confirms it (as a new track), so clutter that revives an old track once
+    #: gives no run of coasting false positives.
+    probation: bool = False
 
     def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
         """Bookkeeping of detection ``j`` assigned to this track, after its filter update."""
@@ -72,6 +76,7 @@ class Track:
         self.num_points = int(dets.num_points[j])
         self.hits += 1
         self.misses = 0
+        self.probation = False
 
     def remember_velocity(self, n: int) -> None:
         """Keep the filtered velocity of this observation (its first two are unreliable)."""
@@ -617,6 +622,7 @@ class Tracker:
             tr, j = self.lost[li], new[k]
             motion.update(tr.kf, dets.center_m[j, :2], None)
             tr.observed(dets, int(j), timestamp_ns)
+            tr.probation = bool(cost[li, k] >= 2e3)
             self.tracks.append(tr)
         taken = set(rows.tolist())
         self.lost = [tr for n, tr in enumerate(self.lost) if n not in taken]
@@ -804,7 +810,7 @@ class Tracker:
 
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
-        return tr.hits >= ac.min_hits and (tr.misses == 0 or ac.report_coasting)
+        return tr.hits >= ac.min_hits and not tr.probation and (tr.misses == 0 or ac.report_coasting)
 
     def _to_object(self, tr: Track) -> ObjectState:
         cov = np.zeros((6, 6))
