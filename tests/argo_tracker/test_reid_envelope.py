@@ -145,3 +145,29 @@ def test_envelope_revival_is_reported_once_confirmed() -> None:
     near = tracker.lost[0].xy + np.array([0.0, -1.0])
     tracker._reidentify(np.array([0]), detections_at([tuple(near)]), 1_800_000_000)
     assert not tracker.tracks[0].probation and tracker._reported(tracker.tracks[0])
+
+
+def test_car_that_drove_off_from_a_stop_while_hidden_gets_its_id_back() -> None:
+    """A car stopped on its lane (heading north) is hidden 2.5 s while it drives off: it comes
+    back 8 m up the lane (a standing start at 3 m/s^2 reaches 9.4 m, plus the 3.5 m gate): its id
+    back. Not beside the lane (3 m off), not farther than the envelope (15 m up), not without
+    the stop envelope, and not for a stopped car without a lane path (parked at the kerb)."""
+    t_ns = 2_500_000_000
+
+    def stopped(with_path: bool) -> Track:
+        tr = _lost(4, (0.0, -15.0), (0.0, 0.0), 0)
+        tr.kf.P = np.diag([0.1, 0.1, 0.05, 0.05])  # stopped for a while: a settled filter
+        for _ in range(25):
+            motion.predict(tr.kf, 0.1)
+        tr.misses, tr.yaw_rad = 25, np.pi / 2
+        tr.paths = [np.array([[0.0, -15.0], [0.0, 40.0]])] if with_path else []
+        return tr
+
+    births = [(0.2, -7.0), (3.0, -7.0), (0.0, 0.0)]
+    for from_stop, with_path, expected in ((True, True, [0]), (False, True, []), (True, False, [])):
+        cfg = TrackerConfig()
+        cfg.association.reid_envelope_from_stop = from_stop
+        tracker = Tracker(cfg, None)
+        tracker.lost = [stopped(with_path)]
+        revived, _ = tracker._reidentify(np.array([0, 1, 2]), detections_at(births), t_ns)
+        assert revived.tolist() == expected

@@ -78,6 +78,7 @@ tracker_node:
     association.reid_path_max_length_m: 120.0
     association.reid_envelope_accel_mps2: 3.0
     association.reid_peak_speed_frames: 10
+    association.reid_envelope_from_stop: true
     association.sibling_handover_max_hits: 3
     motion.model: cv
     motion.process_accel_std_mps2: 2.0

@@ -151,6 +151,10 @@ class AssociationConfig:
     #: out of sight or lagged in a turn, or that sped up while hidden).
     reid_envelope_accel_mps2: float = 3.0
     reid_peak_speed_frames: int = 10
+    #: ... and a lost track that was stopped on a lane (slower than ``reid_moving_min_speed_mps``)
+    #: along the lane-graph branches through its place, either way along its heading, from a
+    #: standing start: [0, a t^2 / 2 + gate_m] (a car that drove off from a light while hidden).
+    reid_envelope_from_stop: bool = True
     #: A track born within ``recovery_gate_m`` of an established observed track (its sibling: a
     #: second fragment of that car) that the sibling loses to in the next sweeps (the sibling
     #: unmatched, the young track matched within ``recovery_gate_m`` of it, at most this many
@@ -340,6 +344,7 @@ DESCRIPTIONS: dict[str, str] = {
     "association.reid_lane_paths": "re-id moving tracks also along the lane-graph branches (turns) ahead of them",
     "association.reid_path_max_length_m": "lane-graph re-id: branches followed at most this far (m)",
     "association.reid_envelope_accel_mps2": "re-id reach envelope: acceleration bound along the path (m/s^2; < 0 = off)",
+    "association.reid_envelope_from_stop": "re-id reach envelope also for lost tracks stopped on a lane (driving off while hidden)",
     "association.reid_peak_speed_frames": "re-id reach envelope: peak speed over this many recent observations",
     "association.sibling_handover_max_hits": "a young track born beside an established one hands over to it when it loses its car (< 2: off)",
     "motion.model": "cv (constant velocity) | static",

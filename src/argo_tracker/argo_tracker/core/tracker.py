@@ -709,13 +709,26 @@ class Tracker:
         speed = float(np.hypot(*tr.velocity_xy))
         peak = tr.peak_velocity() if ac.reid_envelope_accel_mps2 >= 0 else tr.velocity_xy
         v_hi = max(speed, float(np.hypot(*peak)))
-        if self.map is None or v_hi < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
-            tr.paths = []
+        stopped = v_hi < ac.reid_moving_min_speed_mps
+        tr.paths = []
+        if self.map is None or not np.isfinite(tr.seen_xy).all():
+            return
+        if stopped and not (ac.reid_envelope_from_stop and ac.reid_envelope_accel_mps2 > 0):
             return
         horizon_s = (ac.max_coast_frames + ac.reid_max_frames) * dt_s
         reach = v_hi * horizon_s + 0.5 * max(ac.reid_envelope_accel_mps2, 0.0) * horizon_s**2
-        direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
-        tr.paths = self.map.lane_paths(tr.seen_xy, direction, min(reach, ac.reid_path_max_length_m))
+        reach = min(reach, ac.reid_path_max_length_m)
+        if not stopped:
+            direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
+            tr.paths = self.map.lane_paths(tr.seen_xy, direction, reach)
+            return
+        # A car stopped on a lane (at a light, in a queue) drives off along it: the lanes through
+        # its place along its heading, either way (a lane's direction picks the sense). A car
+        # parked at the kerb is too far from every centerline to start a path.
+        axis = np.array([np.cos(tr.yaw_rad), np.sin(tr.yaw_rad)])
+        tr.paths = self.map.lane_paths(tr.seen_xy, axis, reach) + self.map.lane_paths(
+            tr.seen_xy, -axis, reach
+        )
 
     def _reid_gate(self, xy: NDArrayFloat, timestamp_ns: int) -> tuple[np.ndarray, NDArrayFloat]:
         """(ok (L, K), assignment cost (L, K)) of K positions vs the lost tracks. The cost ranks
@@ -774,9 +787,12 @@ class Tracker:
         speed = float(np.hypot(*tr.velocity_xy))
         peak = tr.peak_velocity()
         v_hi = max(speed, float(np.hypot(*peak)))
-        if v_hi < ac.reid_moving_min_speed_mps or not np.isfinite(tr.seen_xy).all():
+        stopped = v_hi < ac.reid_moving_min_speed_mps
+        if not np.isfinite(tr.seen_xy).all() or (
+            stopped and not (ac.reid_envelope_from_stop and ac.reid_lane_paths and tr.paths)
+        ):
             return np.zeros(k, dtype=bool), np.zeros(k)
-        s_lo = (1.0 - ac.reid_along_fraction) * speed * hidden_s
+        s_lo = 0.0 if stopped else (1.0 - ac.reid_along_fraction) * speed * hidden_s
         s_hi = v_hi * hidden_s + 0.5 * ac.reid_envelope_accel_mps2 * hidden_s**2 + ac.gate_m
         s_mid = 0.5 * (s_lo + s_hi)
         if ac.reid_lane_paths and tr.paths:
