@@ -145,11 +145,15 @@ def test_cli_reports_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert str(tmp_path) in capsys.readouterr().err
 
 
+#: a town whose 15 s of traffic has a turn, a stop and a lane change on the main street
+TOWN_SEED = 3
+
+
 @pytest.fixture(scope="module")
 def town_run(tmp_path_factory: pytest.TempPathFactory):
     root = tmp_path_factory.mktemp("town")
-    sc = procedural_scenario(seed=0, num_sweeps=150)
-    write_av2_map(build_town(0), root / "map", "log")
+    sc = procedural_scenario(seed=TOWN_SEED, num_sweeps=150)
+    write_av2_map(build_town(TOWN_SEED), root / "map", "log")
     return sc, root / "map"
 
 
@@ -157,7 +161,7 @@ def test_procedural_map_reads_back_through_the_map_server(town_run) -> None:
     _, map_dir = town_run
     m = ArgoverseMap.load(map_dir)
     assert m.city_names == ["SYN"]
-    town = build_town(0)
+    town = build_town(TOWN_SEED)
     segs = m.lane_segments()
     assert set(segs) == set(town.lanes)
     lane = next(iter(town.lanes.values()))
@@ -339,3 +343,22 @@ def test_map_without_rasters_falls_back_to_the_lanes() -> None:
     assert view.driveable(pts).tolist() == [True, True, False, False, False, False]
     assert view.roi(pts).tolist() == [True, True, True, True, False, False]  # 1.9 m + 5 m
     assert np.all(np.isnan(view.ground_height(pts)))
+
+
+@pytest.mark.parametrize("seed", [105, 126])
+def test_procedural_vehicles_never_jump(seed: int) -> None:
+    """Ground truth moves continuously: at most 12.5 m/s plus a lane change's sideways drift per
+    0.1 s sweep. (Seeds that made the generator teleport cars by 5-80 m: a lane change started
+    after the car had run past the end of a lane that leads off the map mapped its position onto
+    the neighbour lane as a fraction beyond 1.)"""
+    sc = procedural_scenario(seed=seed, num_sweeps=150)
+    last: dict[str, tuple[int, np.ndarray]] = {}
+    worst = 0.0
+    for k, f in enumerate(sc.frames):
+        for i, tid in enumerate(f.track_ids):
+            xy = f.boxes_city.centers_m[i, :2]
+            if tid in last:
+                k0, xy0 = last[tid]
+                worst = max(worst, float(np.linalg.norm(xy - xy0)) / (k - k0))
+            last[tid] = (k, xy)
+    assert 0.5 < worst < 1.6

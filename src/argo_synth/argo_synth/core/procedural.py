@@ -379,12 +379,12 @@ class _Traffic:
         total = sum(self._length[i] for i in a.route)
         while total - a.s_m < ahead_m:
             succ = self.lanes[a.route[-1]].successors
-            if not succ:
-                return
+            if not succ:  # the route leaves the map: nothing to add, passed lanes still go
+                break
             nxt = int(succ[self.rng.integers(len(succ))])
             a.route.append(nxt)
             total += self._length[nxt]
-        # Drop lanes already passed (keep the current one).
+        # Drop lanes already passed (keep the current one): ``s_m`` is along ``route[0]``.
         while len(a.route) > 1 and a.s_m > self._length[a.route[0]]:
             a.s_m -= self._length[a.route[0]]
             a.route.pop(0)
@@ -464,14 +464,16 @@ class _Traffic:
             acc = float(np.clip(acc, -8.0, self.A_MAX))
             a.speed_mps = max(v + acc * dt, 0.0)
             a.s_m += a.speed_mps * dt
+            self.extend(a)  # s_m back onto the lane the car is on now
             # Lane change onto a same-direction neighbour that is free (not the ego, not in the junction).
             ln = self.lanes[a.route[0]]
             if a is not ego and a.lc_start_s < 0 and a.speed_mps > 4.0 and self.rng.random() < 0.004:
                 nb = ln.left_neighbor_id if ln.left_neighbor_id is not None else ln.right_neighbor_id
-                if nb is not None:
+                if nb is not None and a.s_m <= ln.length_m:
                     frac = a.s_m / ln.length_m
                     new_s = frac * self.lanes[nb].length_m
-                    old_xy = pos[k]
+                    # the car starts the change where it is now: the offset decays from there
+                    old_xy = self.position(a, t_s)
                     trial = _Agent(
                         a.track_id, a.label_class, a.size_m, [nb], new_s, a.speed_mps, a.desired_mps
                     )
