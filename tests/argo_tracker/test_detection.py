@@ -137,3 +137,31 @@ def test_hidden_side_shift_end_face() -> None:
     shift, yaw = hidden_side_shift(np.array([20.0, 0.0]), 1.8, 0.05, np.pi / 2, np.zeros(2), (4.5, 1.9, 1.6))
     np.testing.assert_allclose(shift, [(4.5 - 0.05) / 2, 0.0], atol=1e-9)
     assert abs(abs(yaw) - 0.0) < 1e-9  # the box length runs along +x (mod pi)
+
+
+def test_a_truck_seen_whole_is_no_vehicle_but_an_oversize_box() -> None:
+    """A 9 m, 2.6 m tall truck fails the vehicle length gate and is reported as an oversize box
+    (centre, length, width, yaw); a 9 m row of 1.5 m tall parked cars merged into one segment is
+    not (too low for a truck), nor is anything when the test is off."""
+    rng = np.random.default_rng(3)
+    # its outline (the L of one side and its rear has a triangular hull: no unique rectangle)
+    u = rng.uniform(-0.5, 0.5, (800, 1))
+    outline = np.concatenate(
+        [np.c_[u * 9.0, np.full((800, 1), s * 1.25)] for s in (-1, 1)]
+        + [np.c_[np.full((800, 1), s * 4.5), u * 2.5] for s in (-1, 1)]
+    )
+    c, s_ = np.cos(0.1), np.sin(0.1)
+    truck_xy = outline @ np.array([[c, -s_], [s_, c]]).T + np.array([15.0, -4.0])
+    truck = np.c_[truck_xy, rng.uniform(0.3, 2.6, len(truck_xy))]
+    row = _car_surface(np.array([-15.0, 6.0]), 0.0, rng, length=9.0, width=1.8, height=1.5, n=1500)
+    pts = np.concatenate([truck, row])
+    labels = np.r_[np.zeros(len(truck), int), np.ones(len(row), int)]
+    dets = detect_vehicles(pts, labels, np.zeros(len(pts)), DetectionConfig())
+    assert len(dets) == 0
+    assert dets.oversize_boxes.shape == (1, 5)
+    cx, cy, length, width, yaw = dets.oversize_boxes[0]
+    assert abs(length - 9.0) < 0.1 and abs(width - 2.5) < 0.1
+    assert abs(((yaw - 0.1) + np.pi / 2) % np.pi - np.pi / 2) < 0.05
+    assert np.hypot(cx - 15.0, cy + 4.0) < 0.1
+    off = detect_vehicles(pts, labels, np.zeros(len(pts)), DetectionConfig(oversize_min_height_m=0.0))
+    assert len(off) == 0 and off.oversize_boxes.shape == (0, 5)

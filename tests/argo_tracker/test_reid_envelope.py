@@ -171,3 +171,20 @@ def test_car_that_drove_off_from_a_stop_while_hidden_gets_its_id_back() -> None:
         tracker.lost = [stopped(with_path)]
         revived, _ = tracker._reidentify(np.array([0, 1, 2]), detections_at(births), t_ns)
         assert revived.tolist() == expected
+
+
+def test_tracks_following_pieces_of_a_truck_are_not_reported() -> None:
+    """A truck seen whole (an oversize box 9 x 2.5 m along +x at the origin): the track left
+    unmatched inside it (it followed a piece of the truck) is marked large for good and no longer
+    reported; a track matched this sweep inside the grown footprint (a car beside the truck has
+    its own detection) and an unmatched track outside it are left alone."""
+    tracker = Tracker(TrackerConfig(), None)
+    piece, beside, away = _live(1, (2.0, 0.3), 9, 1), _live(2, (-1.0, 1.6), 9, 0), _live(3, (0.0, 3.0), 9, 1)
+    tracker.tracks = [piece, beside, away]
+    assert all(tracker._reported(tr) for tr in tracker.tracks)
+    tracker._mark_large(np.array([[0.0, 0.0, 9.0, 2.5, 0.0]]))
+    assert [tr.large for tr in tracker.tracks] == [True, False, False]
+    assert [tracker._reported(tr) for tr in tracker.tracks] == [False, True, True]
+    piece.misses = 0
+    tracker._mark_large(np.zeros((0, 5)))
+    assert piece.large and not tracker._reported(piece)

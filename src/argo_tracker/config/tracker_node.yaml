@@ -56,6 +56,9 @@ tracker_node:
     detection.complete_hidden_side: true
     detection.single_face_max_width_m: 0.35
     detection.box_size_m: [4.5, 1.9, 1.6]
+    detection.oversize_min_height_m: 2.0
+    detection.oversize_max_length_m: 20.0
+    detection.oversize_margin_m: 0.5
     association.gate_m: 3.5
     association.recovery_gate_m: 6.0
     association.recovery_min_hits: 2

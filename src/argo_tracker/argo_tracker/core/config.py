@@ -88,6 +88,15 @@ class DetectionConfig:
     single_face_max_width_m: float = 0.35
     #: The one predefined vehicle box of the paper (length, width, height).
     box_size_m: tuple[float, float, float] = (4.5, 1.9, 1.6)
+    #: A segment longer than ``max_length_m`` (up to ``oversize_max_length_m``) whose height
+    #: reaches this is a truck or bus seen whole (cars stay under ~2 m; AV2's regular vehicles
+    #: at most 2.5 m box height). A track left unmatched in that sweep whose prediction lies in
+    #: its footprint (grown by ``oversize_margin_m``) was following pieces of it: it is marked as
+    #: a large vehicle for good, kept so that it absorbs the truck's fragments, never reported as
+    #: a vehicle (<= 0: off). A car beside the truck is matched to its own detection.
+    oversize_min_height_m: float = 2.0
+    oversize_max_length_m: float = 20.0
+    oversize_margin_m: float = 0.5
 
 
 @dataclass
@@ -309,6 +318,9 @@ DESCRIPTIONS: dict[str, str] = {
     "detection.max_width_m": "vehicle gate: max width (m)",
     "detection.min_height_m": "vehicle gate: min height above ground (m)",
     "detection.max_height_m": "vehicle gate: max height above ground (m)",
+    "detection.oversize_min_height_m": "a segment too long for a vehicle and this tall is a truck/bus: unmatched tracks in it are not reported (m; <= 0 off)",
+    "detection.oversize_max_length_m": "truck/bus segments: at most this long (m)",
+    "detection.oversize_margin_m": "truck/bus segments: footprint grown by this (m)",
     "detection.min_vertical_extent_m": "vehicle gate: min z span of the segment's own points (m)",
     "detection.height_percentile": "segment height = this percentile of its z above the ground",
     "detection.min_volume_m3": "vehicle gate: min rectangle x height volume (m^3)",

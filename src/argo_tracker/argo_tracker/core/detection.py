@@ -29,6 +29,9 @@ class Detections:
     num_points: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     points_xy: list[NDArrayFloat] = field(default_factory=list)  # per detection (n_k, 2), for ICP
     segment_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: (M, 5) segments too long for a vehicle but tall like a truck or bus: centre x, y, length,
+    #: width, yaw (``DetectionConfig.oversize_min_height_m``)
+    oversize_boxes: NDArrayFloat = field(default_factory=lambda: np.zeros((0, 5)))
 
     def __len__(self) -> int:
         return len(self.center_m)
@@ -299,24 +302,36 @@ def detect_vehicles(
         base = np.where(np.isfinite(gmin), np.minimum(gmin, zmin), zmin)
     height = zmax - base
     diag = np.hypot(xmax - xmin, ymax - ymin)
+    find_oversize = config.oversize_min_height_m > 0
+    max_len = max(config.max_length_m, config.oversize_max_length_m if find_oversize else 0.0)
     coarse = (
         (height >= config.min_height_m)
         & (height <= config.max_height_m + 0.5)
-        & (diag <= np.hypot(config.max_length_m, config.max_width_m))
+        & (diag <= np.hypot(max_len, config.max_width_m))
         & (diag >= config.min_length_m * 0.7)
     )
+    oversize: list[list[float]] = []
     box_h = float(config.box_size_m[2])
     centers, radii, extents, yaws, npts, xy_list, ids = [], [], [], [], [], [], []
     ends = np.r_[starts[1:], len(lab)]
     for k in np.flatnonzero(coarse):  # a loop over candidate segments (tens), never over points
         seg_xy = pts[starts[k] : ends[k], :2]
-        _, length, width, yaw = min_area_rect(seg_xy)
+        rect_c, length, width, yaw = min_area_rect(seg_xy)
         # Robust height: a few overhanging points (branches, signs) must not fail the gate.
         z_lo, z_hi = _rank_pair(z[starts[k] : ends[k]], config.height_percentile)
         seg_h = float(z_hi - base[k])
         if z_hi - z_lo < config.min_vertical_extent_m:  # one scan line: a roof edge, a kerb, a rail
             continue
         volume = length * width * seg_h
+        if length > config.max_length_m:
+            if (
+                find_oversize
+                and length <= config.oversize_max_length_m
+                and width <= config.max_width_m
+                and seg_h >= config.oversize_min_height_m
+            ):
+                oversize.append([float(rect_c[0]), float(rect_c[1]), length, width, yaw])
+            continue
         if not (
             config.min_length_m <= length <= config.max_length_m
             and width <= config.max_width_m
@@ -335,9 +350,11 @@ def detect_vehicles(
         npts.append(int(counts[k]))
         xy_list.append(seg_xy)
         ids.append(int(seg_ids[k]))
+    boxes = np.asarray(oversize, dtype=np.float64).reshape(-1, 5)
     if not centers:
-        return Detections()
+        return Detections(oversize_boxes=boxes)
     return Detections(
+        oversize_boxes=boxes,
         center_m=np.asarray(centers, dtype=np.float64),
         radius_m=np.asarray(radii),
         extent_m=np.asarray(extents, dtype=np.float64),

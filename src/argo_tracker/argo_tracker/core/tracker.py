@@ -66,6 +66,8 @@ class Track:
     #: second detection confirms it (as a new track), so clutter that revives an old track once
     #: gives no run of coasting false positives.
     probation: bool = False
+    #: Followed pieces of a truck or bus (``DetectionConfig.oversize_min_height_m``): never reported.
+    large: bool = False
 
     def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
         """Bookkeeping of detection ``j`` assigned to this track, after its filter update."""
@@ -567,6 +569,7 @@ class Tracker:
                 tr.yaw_rad, tr.orientation_source, tr.has_yaw = float(y), int(s), True
         timings["orientation"] = (time.perf_counter() - t0) * 1e3
 
+        self._mark_large(dets.oversize_boxes)
         objects = [self._to_object(tr) for tr in self.tracks if self._reported(tr)]
         self._last_ns = int(timestamp_ns)
         timings["total"] = (time.perf_counter() - t_all) * 1e3 - timings.get("map_fetch", 0.0)
@@ -824,9 +827,29 @@ class Tracker:
         ok &= np.hypot(diff[..., 0], diff[..., 1]) <= ac.reid_max_gate_m
         return ok.any(axis=0), np.where(ok, d2, np.inf).min(axis=0)
 
+    def _mark_large(self, boxes: NDArrayFloat) -> None:
+        """Mark the tracks left unmatched in this sweep whose position lies in a truck / bus
+        footprint (``Detections.oversize_boxes``)."""
+        if not len(boxes) or not self.tracks:
+            return
+        margin = self.config.detection.oversize_margin_m
+        xy = np.array([tr.xy for tr in self.tracks])  # (T, 2)
+        d = xy[:, None, :] - boxes[None, :, :2]  # (T, M, 2)
+        c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+        along = np.abs(d[..., 0] * c + d[..., 1] * s)
+        across = np.abs(-d[..., 0] * s + d[..., 1] * c)
+        inside = (along <= 0.5 * boxes[:, 2] + margin) & (across <= 0.5 * boxes[:, 3] + margin)
+        for tr, hit in zip(self.tracks, np.asarray(inside.any(axis=1), dtype=bool).tolist()):
+            tr.large = tr.large or (bool(hit) and tr.misses > 0)
+
     def _reported(self, tr: Track) -> bool:
         ac = self.config.association
-        return tr.hits >= ac.min_hits and not tr.probation and (tr.misses == 0 or ac.report_coasting)
+        return (
+            tr.hits >= ac.min_hits
+            and not tr.probation
+            and not tr.large
+            and (tr.misses == 0 or ac.report_coasting)
+        )
 
     def _to_object(self, tr: Track) -> ObjectState:
         cov = np.zeros((6, 6))
