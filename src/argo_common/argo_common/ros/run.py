@@ -14,8 +14,8 @@ from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedEx
 
 
 def stop_executor(executor: Executor, timeout_s: float = 10.0) -> bool:
-    """Let the callbacks ``executor`` already started finish (up to ``timeout_s``), drop the ones
-    still queued, then shut it down. Call it once nothing spins it any more (``spin()`` returned,
+    """Let the callbacks ``executor`` already handed to its workers finish (up to ``timeout_s``),
+    then shut it down. Call it once nothing spins it any more (``spin()`` returned,
     the spinning thread joined) and before destroying its nodes. Returns whether the running
     callbacks finished in time.
 
@@ -28,7 +28,11 @@ def stop_executor(executor: Executor, timeout_s: float = 10.0) -> bool:
     pool = getattr(executor, "_executor", None)  # a MultiThreadedExecutor's worker pool
     if isinstance(pool, ThreadPoolExecutor):
         drain = threading.Thread(
-            target=pool.shutdown, kwargs={"wait": True, "cancel_futures": True}, daemon=True
+            # queued ones run too (their nodes are still alive): a cancelled one would leave a
+            # never-awaited coroutine behind
+            target=pool.shutdown,
+            kwargs={"wait": True, "cancel_futures": False},
+            daemon=True,
         )
         drain.start()
         drain.join(timeout=timeout_s)
