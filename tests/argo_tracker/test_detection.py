@@ -27,6 +27,17 @@ def _car_surface(center, yaw, rng, length=4.5, width=1.8, height=1.5, n=600) -> 
     return np.c_[xy, z]
 
 
+def _outline(center, yaw, length, width, rng, n) -> np.ndarray:
+    """(4n, 2) points on all four sides of a length x width rectangle."""
+    u = rng.uniform(-0.5, 0.5, (n, 1))
+    outline = np.concatenate(
+        [np.c_[u * length, np.full((n, 1), s * width / 2)] for s in (-1, 1)]
+        + [np.c_[np.full((n, 1), s * length / 2), u * width] for s in (-1, 1)]
+    )
+    c, s_ = np.cos(yaw), np.sin(yaw)
+    return outline @ np.array([[c, -s_], [s_, c]]).T + center
+
+
 def test_mec_exact_on_known_circle() -> None:
     ang = np.linspace(0, 2 * np.pi, 50, endpoint=False)
     pts = np.c_[3 + 2 * np.cos(ang), -1 + 2 * np.sin(ang)]
@@ -36,14 +47,7 @@ def test_mec_exact_on_known_circle() -> None:
 
 
 def test_min_area_rect_heading_and_extent() -> None:
-    rng = np.random.default_rng(0)
-    u = rng.uniform(-0.5, 0.5, (400, 1))
-    outline = np.concatenate(
-        [np.c_[u * 4.5, np.full((400, 1), s * 0.9)] for s in (-1, 1)]
-        + [np.c_[np.full((400, 1), s * 2.25), u * 1.8] for s in (-1, 1)]
-    )
-    c, s_ = np.cos(0.4), np.sin(0.4)
-    pts = outline @ np.array([[c, -s_], [s_, c]]).T
+    pts = _outline(np.zeros(2), 0.4, 4.5, 1.8, np.random.default_rng(0), 400)
     _, length, width, yaw = min_area_rect(pts)
     assert abs(length - 4.5) < 0.1 and abs(width - 1.8) < 0.1
     assert abs(((yaw - 0.4) + np.pi / 2) % np.pi - np.pi / 2) < 0.02
@@ -144,14 +148,8 @@ def test_a_truck_seen_whole_is_no_vehicle_but_an_oversize_box() -> None:
     (centre, length, width, yaw); a 9 m row of 1.5 m tall parked cars merged into one segment is
     not (too low for a truck), nor is anything when the test is off."""
     rng = np.random.default_rng(3)
-    # its outline (the L of one side and its rear has a triangular hull: no unique rectangle)
-    u = rng.uniform(-0.5, 0.5, (800, 1))
-    outline = np.concatenate(
-        [np.c_[u * 9.0, np.full((800, 1), s * 1.25)] for s in (-1, 1)]
-        + [np.c_[np.full((800, 1), s * 4.5), u * 2.5] for s in (-1, 1)]
-    )
-    c, s_ = np.cos(0.1), np.sin(0.1)
-    truck_xy = outline @ np.array([[c, -s_], [s_, c]]).T + np.array([15.0, -4.0])
+    # its whole outline (the L of one side and its rear has a triangular hull: no unique rectangle)
+    truck_xy = _outline(np.array([15.0, -4.0]), 0.1, 9.0, 2.5, rng, 800)
     truck = np.c_[truck_xy, rng.uniform(0.3, 2.6, len(truck_xy))]
     row = _car_surface(np.array([-15.0, 6.0]), 0.0, rng, length=9.0, width=1.8, height=1.5, n=1500)
     pts = np.concatenate([truck, row])
