@@ -482,7 +482,7 @@ class _Traffic:
                     if others.size == 0 or np.min(np.linalg.norm(others - new_xy, axis=1)) > 12.0:
                         a.route, a.s_m = [nb], new_s
                         a.lc_offset, a.lc_start_s = old_xy - new_xy, t_s
-            self.extend(a)
+                        self.extend(a)  # the new lane's route ahead
             if a.s_m >= sum(self._length[i] for i in a.route) - 0.5:
                 a.alive = False  # left the map
         # Entries: a new vehicle when the entry lane's first 25 m are clear.

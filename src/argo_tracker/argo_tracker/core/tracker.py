@@ -71,11 +71,15 @@ class Track:
 
     def observed(self, dets: Detections, j: int, timestamp_ns: int) -> None:
         """Bookkeeping of detection ``j`` assigned to this track, after its filter update."""
-        self.z_m = float(dets.center_m[j, 2])
+        self.seen(float(dets.center_m[j, 2]), dets.points_xy[j], int(dets.num_points[j]), timestamp_ns)
+
+    def seen(self, z_m: float, points_xy: NDArrayFloat, num_points: int, timestamp_ns: int) -> None:
+        """Bookkeeping of one observation (box z, its points), after the filter update."""
+        self.z_m = z_m
         self.seen_xy = self.xy.copy()
-        self.last_points_xy = dets.points_xy[j]
+        self.last_points_xy = points_xy
         self.last_seen_ns = int(timestamp_ns)
-        self.num_points = int(dets.num_points[j])
+        self.num_points = num_points
         self.hits += 1
         self.misses = 0
         self.probation = False
@@ -90,6 +94,15 @@ class Track:
         """The fastest of the recent filtered velocities, or the current one (2,)."""
         vs = [*self.recent_velocities, self.velocity_xy]
         return vs[int(np.argmax([float(np.hypot(v[0], v[1])) for v in vs]))]
+
+    def reach_motion(self, use_peak: bool = True) -> tuple[float, float, NDArrayFloat]:
+        """(current speed, the faster of it and the recent peak speed, the heading a hidden car
+        is searched along: the current velocity's, unless its speed fell under half the peak, as
+        when the estimate collapsed while the car went out of sight: then the peak's)."""
+        speed = float(np.hypot(*self.velocity_xy))
+        peak = self.peak_velocity() if use_peak else self.velocity_xy
+        v_hi = max(speed, float(np.hypot(*peak)))
+        return speed, v_hi, self.velocity_xy if speed >= 0.5 * v_hi else peak
 
     @property
     def xy(self) -> NDArrayFloat:
@@ -695,11 +708,7 @@ class Tracker:
             if old.misses == 0 or float(np.hypot(*(old.xy - y.xy))) > ac.recovery_gate_m:
                 continue
             motion.update(old.kf, y.xy, None)
-            old.z_m, old.last_points_xy, old.num_points = y.z_m, y.last_points_xy, y.num_points
-            old.seen_xy = old.xy.copy()
-            old.last_seen_ns = y.last_seen_ns
-            old.hits += 1
-            old.misses = 0
+            old.seen(y.z_m, y.last_points_xy, y.num_points, y.last_seen_ns)
             points_yaw[s] = points_yaw[k]
             gone[k] = True
         return gone
@@ -709,9 +718,7 @@ class Tracker:
         where it was last seen, as far as it can travel in the re-id frames (at its peak speed,
         accelerating, when the reach envelope is on)."""
         ac = self.config.association
-        speed = float(np.hypot(*tr.velocity_xy))
-        peak = tr.peak_velocity() if ac.reid_envelope_accel_mps2 >= 0 else tr.velocity_xy
-        v_hi = max(speed, float(np.hypot(*peak)))
+        _, v_hi, direction = tr.reach_motion(use_peak=ac.reid_envelope_accel_mps2 >= 0)
         stopped = v_hi < ac.reid_moving_min_speed_mps
         tr.paths = []
         if self.map is None or not np.isfinite(tr.seen_xy).all():
@@ -722,7 +729,6 @@ class Tracker:
         reach = v_hi * horizon_s + 0.5 * max(ac.reid_envelope_accel_mps2, 0.0) * horizon_s**2
         reach = min(reach, ac.reid_path_max_length_m)
         if not stopped:
-            direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
             tr.paths = self.map.lane_paths(tr.seen_xy, direction, reach)
             return
         # A car stopped on a lane (at a light, in a queue) drives off along it: the lanes through
@@ -787,9 +793,7 @@ class Tracker:
         ``gate_m``."""
         ac = self.config.association
         k = len(xy)
-        speed = float(np.hypot(*tr.velocity_xy))
-        peak = tr.peak_velocity()
-        v_hi = max(speed, float(np.hypot(*peak)))
+        speed, v_hi, direction = tr.reach_motion()
         stopped = v_hi < ac.reid_moving_min_speed_mps
         if not np.isfinite(tr.seen_xy).all() or (
             stopped and not (ac.reid_envelope_from_stop and ac.reid_lane_paths and tr.paths)
@@ -802,7 +806,6 @@ class Tracker:
             arcs, offs = zip(*(project_onto_polyline(line, xy) for line in tr.paths))
             arc, off = np.array(arcs), np.array(offs)  # (P, K)
         else:
-            direction = tr.velocity_xy if speed >= 0.5 * v_hi else peak
             u = direction / max(float(np.hypot(*direction)), 1e-9)
             rel = xy - tr.seen_xy
             arc = (rel @ u)[None]
