@@ -362,3 +362,33 @@ def test_procedural_vehicles_never_jump(seed: int) -> None:
                 worst = max(worst, float(np.linalg.norm(xy - xy0)) / (k - k0))
             last[tid] = (k, xy)
     assert 0.5 < worst < 1.6
+
+
+@pytest.mark.parametrize("seed", [171, 186])
+def test_procedural_clutter_never_stands_on_the_road_or_on_an_object(seed: int) -> None:
+    """No building, pole, tree or parked box touches the driveable area anywhere in its footprint
+    (checked on a 25 x 25 grid), and no clutter box holds a labelled object's centre in any frame.
+    (The clutter of these seeds put a 13-24 m building across the side street: its corners and
+    edge midpoints were all off the road; a car stopped beside the wall was then dropped by the
+    tracker as part of a tall structure.)"""
+    from argo_synth.core.clutter import KIND_OBSTACLE, generate_clutter
+    from argo_synth.core.synth import SynthConfig, build_ground, scenario_clutter
+
+    sc = procedural_scenario(seed=seed, num_sweeps=150)
+    cfg = SynthConfig()
+    u = np.linspace(-0.5, 0.5, 25)
+    gx, gy = np.meshgrid(u, u)
+    unit = np.c_[gx.ravel(), gy.ravel(), np.zeros(gx.size)]
+    # The off-road rule alone (no keep-clear points besides the ego path).
+    alone = generate_clutter(sc.scene_map, sc.ego_xy(), np.random.default_rng(seed), cfg.clutter)
+    b = alone.boxes
+    structures = np.flatnonzero(alone.kind != KIND_OBSTACLE)
+    assert structures.size > 300
+    grid = np.einsum("nij,nkj->nki", b.rotations[structures], unit[None] * b.sizes_m[structures, None])
+    grid = grid[..., :2] + b.centers_m[structures, None, :2]
+    assert not sc.scene_map.driveable(grid.reshape(-1, 2)).any()
+    # What the synthesizer renders: also clear of every object.
+    ground = build_ground(sc, cfg.sensor.max_range_m, cfg.ground_resolution_m)
+    boxes = scenario_clutter(sc, seed, cfg.clutter, ground).boxes
+    for f in sc.frames[::5]:
+        assert not boxes.contains(f.boxes_city.centers_m).any()

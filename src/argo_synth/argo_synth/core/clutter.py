@@ -1,8 +1,9 @@
 """Seeded static clutter: buildings and parked boxes off the road, poles and trees by the kerb,
 cones on it.
 
-Nothing but the cones touches the driveable area (corners, edge midpoints and centre of each
-footprint, grown by a margin, are checked). Buildings keep 2 m off the driveable area (a
+Nothing but the cones touches the driveable area: each footprint, grown by a margin, is checked
+at its centre and along its outline every half metre (a road crossing a 30 m building between
+its corners is caught). Buildings keep 2 m off the driveable area (a
 sidewalk), street frontage first, and run along the nearest lane; poles and street trees (trunk +
 crown) stand in the ROI band, between the driveable edge and 5 m off it, so the ROI filter keeps
 them and a detector must reject them; a few cones and barrels stand on the road, away from the ego
@@ -50,10 +51,19 @@ class Clutter:
         return np.flatnonzero(self.kind == KIND_OBSTACLE)
 
 
-def _footprint_samples(xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat) -> NDArrayFloat:
-    """(N, 9, 2): centre, 4 corners and 4 edge midpoints of each rectangle."""
-    sx = np.array([0, -1, -1, 1, 1, 0, 0, -1, 1], dtype=np.float64) * 0.5
-    sy = np.array([0, -1, 1, -1, 1, -1, 1, 0, 0], dtype=np.float64) * 0.5
+OUTLINE_STEP_M = 0.5  # outline sampling of the off-road test (a lane is ~3.5 m wide)
+
+
+def _footprint_samples(
+    xy: NDArrayFloat, yaw: NDArrayFloat, lw: NDArrayFloat, step_m: float = OUTLINE_STEP_M
+) -> NDArrayFloat:
+    """(N, S, 2): the centre of each rectangle and points along its outline, at most ``step_m``
+    apart on the longest rectangle (corners included)."""
+    n_side = int(np.ceil(float(np.max(lw, initial=0.0)) / step_m)) + 1
+    t = np.linspace(-0.5, 0.5, n_side)
+    one = np.full(n_side, 0.5)
+    sx = np.concatenate([[0.0], t, t, -one, one])
+    sy = np.concatenate([[0.0], -one, one, t, t])
     lx = sx[None, :] * lw[:, 0:1]
     ly = sy[None, :] * lw[:, 1:2]
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]

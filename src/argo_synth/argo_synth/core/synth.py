@@ -138,6 +138,21 @@ def synthesize(
         return _synthesize(scenario, out_dir, seed, config, calibration, overwrite, city_info_extra, on_sweep)
 
 
+def scenario_clutter(scenario: Scenario, seed: int, config: ClutterConfig, ground: GroundModel) -> Clutter:
+    """The static clutter of ``scenario`` for ``seed``: drawn from ``(seed, scenario name)``, off
+    the ego path and off every position a labelled object takes in any frame."""
+    name_key = int(hashlib.md5(scenario.name.encode()).hexdigest()[:8], 16)
+    objects = [f.boxes_city.centers_m[:, :2] for f in scenario.frames if len(f.boxes_city)]
+    return generate_clutter(
+        scenario.scene_map,
+        scenario.ego_xy(),
+        np.random.default_rng([int(seed), name_key, 1]),
+        config,
+        ground_z=ground.height_at,
+        keep_clear_xy=np.concatenate(objects) if objects else None,
+    )
+
+
 def _synthesize(
     scenario: Scenario,
     out_dir: str | Path,
@@ -154,14 +169,7 @@ def _synthesize(
         calibration = find_real_calibration(argoverse_data_dir())
     rays = RayBundle.build(cfg.sensor)
     ground = build_ground(scenario, cfg.sensor.max_range_m, cfg.ground_resolution_m)
-    name_key = int(hashlib.md5(scenario.name.encode()).hexdigest()[:8], 16)
-    clutter = generate_clutter(
-        scenario.scene_map,
-        scenario.ego_xy(),
-        np.random.default_rng([int(seed), name_key, 1]),
-        cfg.clutter,
-        ground_z=ground.height_at,
-    )
+    clutter = scenario_clutter(scenario, seed, cfg.clutter, ground)
     static_xy = clutter.boxes.centers_m[:, :2]
     static_reach = 0.5 * np.linalg.norm(clutter.boxes.sizes_m[:, :2], axis=1)
     static_roi = scenario.scene_map.roi(static_xy) if len(clutter.boxes) else np.zeros(0, bool)
