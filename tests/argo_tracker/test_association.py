@@ -34,6 +34,32 @@ def test_empty_inputs() -> None:
     assert b.unmatched_tracks.tolist() == [0, 1]
 
 
+def test_tentative_penalty_lets_the_established_track_keep_its_car() -> None:
+    """A fragment track born last sweep (not yet reported) lies 1.8 m from the car's detection,
+    the car's own track, lagging a turn, 2.0 m: plain Hungarian hands the car to the fragment,
+    the 1 m penalty keeps it with the established track (distances stay the plain ones)."""
+    tracks = np.array([[-1.6, -8.4], [-0.6, -10.8]])  # established, tentative
+    det = np.array([[-2.3, -10.3]])
+    plain = associate(tracks, det, gate_m=3.5)
+    assert plain.matches.tolist() == [[1, 0]]
+    a = associate(tracks, det, gate_m=3.5, penalty_m=np.array([0.0, 1.0]))
+    assert a.matches.tolist() == [[0, 0]] and a.unmatched_tracks.tolist() == [1]
+    np.testing.assert_allclose(a.distances_m, [np.hypot(0.7, 1.9)])
+    # A tentative track much nearer (its own car) still wins.
+    near = associate(tracks, np.array([[-0.7, -10.6]]), gate_m=3.5, penalty_m=np.array([0.0, 1.0]))
+    assert near.matches.tolist() == [[1, 0]]
+    # The gate is on the plain distance: a penalised pair within the gate still matches.
+    alone = associate(tracks[1:], det, gate_m=2.0, penalty_m=np.array([1.0]))
+    assert alone.matches.tolist() == [[0, 0]]
+
+
+def test_allowed_mask_forbids_pairs() -> None:
+    a = associate(
+        np.array([[0.0, 0.0]]), np.array([[0.5, 0.0], [1.0, 0.0]]), 2.0, allowed=np.array([[False, True]])
+    )
+    assert a.matches.tolist() == [[0, 1]] and a.unmatched_detections.tolist() == [0]
+
+
 def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
     """Second pass (association.recovery_gate_m): an established track 4 m behind its car keeps it."""
     from argo_tracker.core.config import TrackerConfig
@@ -244,3 +270,33 @@ def test_young_track_hands_over_to_the_lost_track_it_continues() -> None:
     assert [tr.track_id for tr in tracker.tracks] == [11, 5] and tracker.lost == []
     assert tracker.tracks[1].misses == 0 and tracker.tracks[1].hits == 93
     assert abs(tracker.tracks[1].xy[0] + 111.9) < 0.5
+
+
+def test_lost_moving_car_is_not_revived_by_the_car_in_the_next_lane_within_the_gate() -> None:
+    """A car hidden 1.1 s at 9.5 m/s (30 hits: its heading is known); a detection 3.4 m beside
+    the prediction (the opposite lane), inside the 3.5 m association gate, revived it before
+    (association.moving_lateral_gate_m, 3 m); 0.5 m beside and 2 m ahead, its id back. A young
+    track (5 hits: its velocity can be far off) keeps the plain gate."""
+    from argo_tracker.core import motion
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.tracker import Track, Tracker
+
+    def lost_track(hits: int) -> Track:
+        kf = motion.make_kalman_filter(np.array([-1.2, -33.1]), initial_velocity=np.array([0.0, -9.5]))
+        kf.P = np.diag([0.5, 0.5, 1.0, 1.0])
+        tr = Track(4, kf, 0.8, -np.pi / 2, np.zeros((3, 2)), 0, 20, hits=hits, misses=11)
+        tr.seen_xy = np.array([-1.3, -22.6])
+        return tr
+
+    t_ns = 1_100_000_000
+    beside, ahead = detections_at([(2.2, -32.9)]), detections_at([(-0.7, -35.1)])
+    for hits, det, expected in ((30, beside, []), (30, ahead, [0]), (5, beside, [0])):
+        tracker = Tracker(TrackerConfig(), None)
+        tracker.lost = [lost_track(hits)]
+        revived, new = tracker._reidentify(np.array([0]), det, t_ns)
+        assert revived.tolist() == expected and new.tolist() == [k for k in [0] if k not in expected]
+    cfg = TrackerConfig()
+    cfg.association.moving_lateral_gate_m = 0.0  # off: the next lane's car takes the id
+    tracker = Tracker(cfg, None)
+    tracker.lost = [lost_track(30)]
+    assert tracker._reidentify(np.array([0]), beside, t_ns)[0].tolist() == [0]

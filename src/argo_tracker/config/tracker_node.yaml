@@ -62,8 +62,11 @@ tracker_node:
     association.gate_m: 3.5
     association.recovery_gate_m: 6.0
     association.recovery_min_hits: 2
+    association.moving_lateral_gate_m: 3.0
+    association.moving_lateral_min_hits: 10
     association.max_coast_frames: 5
     association.min_hits: 2
+    association.tentative_penalty_m: 1.0
     association.report_coasting: true
     association.suppress_births_in_tracks: true
     association.suppress_margin_m: 2.25

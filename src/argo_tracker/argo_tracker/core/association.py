@@ -8,7 +8,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from argo_common.core.typing import NDArrayFloat
+from argo_common.core.typing import NDArrayBool, NDArrayFloat
 
 
 @dataclass
@@ -19,8 +19,16 @@ class Association:
     distances_m: NDArrayFloat  # (M,) centroid distance of each match
 
 
-def associate(track_xy: NDArrayFloat, detection_xy: NDArrayFloat, gate_m: float) -> Association:
-    """Minimum-total-distance one-to-one matching; pairs farther than ``gate_m`` never match.
+def associate(
+    track_xy: NDArrayFloat,
+    detection_xy: NDArrayFloat,
+    gate_m: float,
+    allowed: NDArrayBool | None = None,
+    penalty_m: NDArrayFloat | None = None,
+) -> Association:
+    """Minimum-total-distance one-to-one matching; pairs farther than ``gate_m`` (or, when given,
+    not ``allowed`` (T, D)) never match. ``penalty_m`` (T,) is added to each track's distances
+    in the assignment cost only (the gate and the returned distances are the plain ones).
 
     Gated pairs get a cost above any feasible assignment, so the solver never trades a feasible
     match for them; they are then removed from the result.
@@ -32,10 +40,14 @@ def associate(track_xy: NDArrayFloat, detection_xy: NDArrayFloat, gate_m: float)
             np.zeros((0, 2), dtype=np.int64), np.arange(len(t)), np.arange(len(d)), np.zeros(0)
         )
     dist = cdist(t, d)
-    big = gate_m * (len(t) + len(d) + 1) + 1.0
-    cost = np.where(dist <= gate_m, dist, big)
+    feasible = dist <= gate_m
+    if allowed is not None:
+        feasible &= np.asarray(allowed, dtype=bool).reshape(feasible.shape)
+    pen = np.zeros(len(t)) if penalty_m is None else np.asarray(penalty_m, dtype=np.float64).reshape(-1)
+    big = (gate_m + float(pen.max(initial=0.0))) * (len(t) + len(d) + 1) + 1.0
+    cost = np.where(feasible, dist + pen[:, None], big)
     rows, cols = linear_sum_assignment(cost)
-    ok = dist[rows, cols] <= gate_m
+    ok = feasible[rows, cols]
     rows, cols = rows[ok], cols[ok]
     unmatched_t = np.setdiff1d(np.arange(len(t)), rows)
     unmatched_d = np.setdiff1d(np.arange(len(d)), cols)

@@ -107,9 +107,21 @@ class AssociationConfig:
     #: velocity (a single face seen next as an L: a centroid jump) can be metres off.
     recovery_gate_m: float = 6.0
     recovery_min_hits: int = 2
+    #: A lost moving track (``reid_moving_min_speed_mps``) is never re-identified, even within
+    #: ``gate_m``, with a detection farther than this beside its heading: a hidden car turns up
+    #: ahead of or behind its prediction, not a lane width (3.5 m) sideways in the next lane
+    #: (0: no such test). Not applied in the second pass, where a track lagging a turn is
+    #: routinely 3-6 m off sideways.
+    moving_lateral_gate_m: float = 3.0
+    #: ... once the track has this many hits (a young track's velocity can be metres off).
+    moving_lateral_min_hits: int = 10
     max_coast_frames: int = 5
     #: A track is reported once it has this many hits (1: report at birth).
     min_hits: int = 2
+    #: Added to the assignment cost of the tracks not yet reported (fewer than ``min_hits``
+    #: hits): a fragment born beside a car lagging its turn no longer takes the car's detection
+    #: from the car's track (0: plain Hungarian).
+    tentative_penalty_m: float = 1.0
     #: Report tracks while they coast on their motion model.
     report_coasting: bool = True
     #: An unmatched detection inside an existing track's box footprint is a fragment of that car:
@@ -338,6 +350,9 @@ DESCRIPTIONS: dict[str, str] = {
     "association.gate_m": "Hungarian association gate on centroid distance (m)",
     "association.recovery_gate_m": "second-pass gate for established unmatched tracks (m; <= gate_m: off)",
     "association.recovery_min_hits": "tracks with at least this many hits get the second pass",
+    "association.tentative_penalty_m": "assignment cost added to tracks not yet reported (m; 0: plain Hungarian)",
+    "association.moving_lateral_gate_m": "re-id: a lost moving track's detection at most this far beside its heading, even within gate_m (m; 0: off)",
+    "association.moving_lateral_min_hits": "the moving lateral gate applies to tracks with at least this many hits",
     "association.max_coast_frames": "unmatched tracks coast this many sweeps before removal",
     "association.min_hits": "report a track once it has this many detections",
     "association.report_coasting": "report tracks while they coast",

@@ -437,7 +437,15 @@ class Tracker:
         for tr in self.lost:
             tr.misses += 1
         track_xy = np.array([tr.xy for tr in self.tracks]).reshape(-1, 2)
-        assoc = associate(track_xy, dets.center_m[:, :2], cfg.association.gate_m)
+        # A track not yet reported (a fragment's, usually) yields a contested detection to an
+        # established one unless it is nearer by more than the penalty.
+        tentative = np.array([tr.hits < cfg.association.min_hits for tr in self.tracks], dtype=bool)
+        assoc = associate(
+            track_xy,
+            dets.center_m[:, :2],
+            cfg.association.gate_m,
+            penalty_m=np.where(tentative, cfg.association.tentative_penalty_m, 0.0),
+        )
         assoc = self._recover(assoc, track_xy, dets)
         timings["association"] = (time.perf_counter() - t0) * 1e3
 
@@ -765,6 +773,10 @@ class Tracker:
             along = np.abs(np.einsum("lki,li->lk", diff, u))
             lateral = np.abs(diff[..., 0] * u[:, None, 1] - diff[..., 1] * u[:, None, 0])
             along_ok = along <= (ac.reid_along_fraction * travelled)[:, None]
+            # Even within gate_m: not a lane width beside a heading known from enough hits.
+            young = np.array([tr.hits < ac.moving_lateral_min_hits for tr in self.lost])
+            free = young[:, None] | (ac.moving_lateral_gate_m <= 0)
+            near = np.where(moving[:, None], near & ((lateral <= ac.moving_lateral_gate_m) | free), near)
             ok = np.where(moving[:, None], near | ((ok | along_ok) & (lateral <= ac.reid_lateral_gate_m)), ok)
         ok &= dist <= ac.reid_max_gate_m
         if ac.reid_lane_paths and moving.any():
