@@ -53,6 +53,45 @@ def test_backwards_clock_resets(synth_log) -> None:
     assert min(tr.track_id for tr in tracker.tracks) == 1
 
 
+def test_lane_query_failure_mid_log_keeps_tracking(synth_log) -> None:
+    """The lane queries fail from sweep 10 on (a map server gone): those sweeps still come back
+    with the same tracks, ids and positions as with the map (no lane snapping: yaw from motion /
+    points), each naming the failure."""
+    from argo_tracker.core.errors import MapUnavailableError
+
+    log, argo_map = _load(synth_log.log_dir, synth_log.map_dir)
+    stamps = [int(t) for t in log.lidar_timestamps_ns[:14]]
+    runs = []
+    for fail in (False, True):
+        tmap = local_tracker_map(argo_map, None)
+        query = tmap._lane_query
+        state = {"k": 0}
+
+        def lanes(xy, _q=query, _state=state, _fail=fail):
+            if _fail and _state["k"] >= 10:
+                raise MapUnavailableError(
+                    "map service /argo/map_server/get_nearest_centerline did not answer"
+                )
+            return _q(xy)
+
+        tmap._lane_query = lanes
+        tracker = Tracker(TrackerConfig(), tmap)
+        out = []
+        for k, ts in enumerate(stamps):
+            state["k"] = k
+            out.append(tracker.step(log.read_lidar(ts), log.city_SE3_egovehicle(ts), ts))
+        runs.append(out)
+    ok, failed = runs
+    assert all(r.map_error == "" for r in ok) and all(r.map_error == "" for r in failed[:10])
+    assert all("did not answer" in r.map_error for r in failed[10:])
+    for a, b in zip(ok[10:], failed[10:]):
+        assert len(b.objects) == len(a.objects) > 0
+        pa = {o.track_id: o.center_m[:2] for o in a.objects}
+        pb = {o.track_id: o.center_m[:2] for o in b.objects}
+        assert pa.keys() == pb.keys()
+        assert max(float(np.hypot(*(pa[t] - pb[t]))) for t in pa) < 1.0
+
+
 def test_eval_cli_json_and_plots(synth_log, tmp_path: Path, capsys) -> None:
     from argo_tracker.evaluate import main
 

@@ -290,3 +290,56 @@ def test_tracker_fetches_the_lane_graph_with_each_tile(ros_node) -> None:
     finally:
         spinner.stop()
         tracker.destroy_node()
+
+
+def test_a_silent_map_server_costs_one_timeout_per_retry_period(ros_node) -> None:
+    """A map server that is up but never answers (its node is never spun): the first call waits
+    out its timeout, the next ones within ``map_service_retry_s`` fail at once without a request
+    (a sweep is then tracked without lane directions instead of waiting); after the retry period
+    the node asks again."""
+    import time
+
+    from argo_msgs.srv import GetNearestCenterline
+    from argo_tracker.core.errors import MapUnavailableError
+    from argo_tracker.node import TrackerNode
+
+    silent = rclpy.create_node("silent_map_server")
+    prefix = "/silent_map"
+    silent.create_service(GetNearestCenterline, f"{prefix}/get_nearest_centerline", lambda q, r: r)
+    tracker = TrackerNode(
+        parameter_overrides=[
+            Parameter("map_service_prefix", value=prefix),
+            Parameter("map_service_timeout_s", value=0.3),
+            Parameter("map_service_retry_s", value=1.0),
+        ]
+    )
+    spinner = BackgroundSpinner([tracker, ros_node])
+    try:
+        cli = tracker.nearest_cli
+        assert spinner.wait(cli.service_is_ready, 10.0)
+        sent = [0]
+        real = cli.call_async
+
+        def counted(req):
+            sent[0] += 1
+            return real(req)
+
+        cli.call_async = counted
+        req = GetNearestCenterline.Request(city_name="SYN", x=[0.0], y=[0.0])
+        t0 = time.monotonic()
+        with pytest.raises(MapUnavailableError, match="did not answer"):
+            tracker._call(cli, req)
+        assert time.monotonic() - t0 >= 0.3 and sent[0] == 1
+        t1 = time.monotonic()
+        for _ in range(5):
+            with pytest.raises(MapUnavailableError, match="skipped"):
+                tracker._call(cli, req)
+        assert time.monotonic() - t1 < 0.1 and sent[0] == 1
+        time.sleep(1.0)
+        with pytest.raises(MapUnavailableError, match="did not answer"):
+            tracker._call(cli, req)
+        assert sent[0] == 2
+    finally:
+        spinner.stop()
+        tracker.destroy_node()
+        silent.destroy_node()

@@ -58,6 +58,11 @@ NODE_PARAMS: dict[str, tuple[Any, str]] = {
     "city_name": ("", "city of the map queries (empty: the map's only city)"),
     "map_service_prefix": ("/argo/map_server", "namespace of the map server's services"),
     "map_service_timeout_s": (2.0, "timeout of one map-server call (s)"),
+    "map_service_retry_s": (
+        5.0,
+        "after a map-server call got no answer, calls fail at once for this long (s): sweeps are "
+        "tracked on the cached tile, without lane directions, instead of each waiting a timeout",
+    ),
     "map_tile_size_m": (260.0, "side of the cached map tile around the ego (m)"),
     "map_tile_resolution_m": (0.5, "cell size of the cached map tile (m)"),
     "points_topic": ("/argo/lidar/points", "LiDAR sweeps (PointCloud2, egovehicle frame)"),
@@ -170,6 +175,7 @@ class TrackerNode(Node):
             GetLanesInBox, f"{prefix}/get_lanes_in_box", callback_group=self.client_group
         )
         self.intersection_cache: dict[int, bool] = {}
+        self._map_down_until = 0.0  # monotonic time until which calls fail fast
         # The lane graph around the current tile (re-id along branches): segments cached by id
         # across tiles; the path query is rebuilt over the lanes of each new tile's box.
         # It is fetched off the tracking thread (the first tile's graph takes ~0.3 s): until it
@@ -186,12 +192,20 @@ class TrackerNode(Node):
 
     def _call(self, client: Any, request: Any) -> Any:
         timeout = float(self.p["map_service_timeout_s"])
+        wait_s = self._map_down_until - time.monotonic()
+        if wait_s > 0:
+            raise MapUnavailableError(
+                f"map service {client.srv_name} skipped: the map server did not answer lately "
+                f"(next try in {wait_s:.1f} s)"
+            )
         if not client.wait_for_service(timeout_sec=timeout):
+            self._map_down_until = time.monotonic() + float(self.p["map_service_retry_s"])
             raise MapUnavailableError(f"map service {client.srv_name} not available")
         future = client.call_async(request)
         done = threading.Event()
         future.add_done_callback(lambda _f: done.set())
         if not done.wait(timeout) or future.result() is None:
+            self._map_down_until = time.monotonic() + float(self.p["map_service_retry_s"])
             raise MapUnavailableError(f"map service {client.srv_name} did not answer in {timeout} s")
         resp = future.result()
         if hasattr(resp, "success") and not resp.success:
@@ -348,6 +362,10 @@ class TrackerNode(Node):
             self.get_logger().error(f"sweep {stamp_ns}: {exc}", throttle_duration_sec=2.0)
             return
         wall_ms = (time.perf_counter() - t0) * 1e3
+        if res.map_error:
+            self.get_logger().warning(
+                f"sweep {stamp_ns} tracked without lanes: {res.map_error}", throttle_duration_sec=5.0
+            )
         self.n_processed += 1
         self.step_ms.append(res.timings_ms["total"])
         frame = str(self.p["map_frame"])

@@ -5,6 +5,7 @@ tracker_node:
     city_name: ''
     map_service_prefix: /argo/map_server
     map_service_timeout_s: 2.0
+    map_service_retry_s: 5.0
     map_tile_size_m: 260.0
     map_tile_resolution_m: 0.5
     points_topic: /argo/lidar/points

@@ -29,7 +29,7 @@ from argo_tracker.core.detection import (
     merge_fragments,
     merge_fragments_in_boxes,
 )
-from argo_tracker.core.errors import PointCloudError
+from argo_tracker.core.errors import MapUnavailableError, PointCloudError
 from argo_tracker.core.ground import map_ground_mask, plane_ground_mask
 from argo_tracker.core.lane_paths import path_predictions, project_onto_polyline
 from argo_tracker.core.map_access import LaneInfo, TrackerMap
@@ -124,6 +124,10 @@ class StepResult:
     nonground_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     segment_labels: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     was_reset: bool = False
+    #: Why this sweep went without lane directions (the lane query failed), else empty: its
+    #: tracks were still updated and reported, with orientation from motion / points and
+    #: coasting straight on.
+    map_error: str = ""
 
 
 def sweep_xyz(points: np.ndarray) -> NDArrayFloat:
@@ -560,8 +564,12 @@ class Tracker:
         hidden = self.tracks + self.lost  # live tracks first, then the lost ones (re-id memory)
         want_lanes = cfg.orientation.lane_snap or mc.coast_follow_lane
         lanes_all = LaneInfo.empty(len(hidden))
+        map_error = ""
         if hidden and want_lanes and self.map is not None:
-            lanes_all = self.map.lane_info(np.array([tr.xy for tr in hidden]))
+            try:
+                lanes_all = self.map.lane_info(np.array([tr.xy for tr in hidden]))
+            except MapUnavailableError as exc:  # a map server gone mid-run: track on without lanes
+                map_error = str(exc)
         if mc.coast_follow_lane and mc.model == "cv" and hidden:
             unobserved = np.array([tr.misses > 0 for tr in hidden])
             if unobserved.any():
@@ -595,7 +603,15 @@ class Tracker:
         self._last_ns = int(timestamp_ns)
         timings["total"] = (time.perf_counter() - t_all) * 1e3 - timings.get("map_fetch", 0.0)
         return StepResult(
-            int(timestamp_ns), objects, timings, dets, roi_index, nonground_index, labels, was_reset
+            int(timestamp_ns),
+            objects,
+            timings,
+            dets,
+            roi_index,
+            nonground_index,
+            labels,
+            was_reset,
+            map_error,
         )
 
     # ------------------------------------------------------------------------------------------
