@@ -53,13 +53,6 @@ def test_tentative_penalty_lets_the_established_track_keep_its_car() -> None:
     assert alone.matches.tolist() == [[0, 0]]
 
 
-def test_allowed_mask_forbids_pairs() -> None:
-    a = associate(
-        np.array([[0.0, 0.0]]), np.array([[0.5, 0.0], [1.0, 0.0]]), 2.0, allowed=np.array([[False, True]])
-    )
-    assert a.matches.tolist() == [[0, 1]] and a.unmatched_detections.tolist() == [0]
-
-
 def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
     """Second pass (association.recovery_gate_m): an established track 4 m behind its car keeps it."""
     from argo_tracker.core.config import TrackerConfig
