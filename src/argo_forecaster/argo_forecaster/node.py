@@ -34,6 +34,7 @@ from visualization_msgs.msg import MarkerArray
 from argo_common.ros.conversions import time_to_ns, transform_to_se3
 from argo_common.ros.qos import RELIABLE_QOS
 from argo_common.ros.run import run_node
+from argo_common.ros.services import call_with_timeout
 from argo_forecaster.conversions import (
     forecast_array_msg,
     forecast_to_msg,
@@ -110,19 +111,14 @@ class ServiceMap:
                 f"map service {client.srv_name} not available", throttle_duration_sec=5.0
             )
             return None
-        done = threading.Event()
-        future = client.call_async(request)
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self.timeout_s if timeout_s is None else timeout_s):
-            client.remove_pending_request(future)
+        resp = call_with_timeout(client, request, self.timeout_s if timeout_s is None else timeout_s)
+        if resp is None:
             self._down = True
             self.node.get_logger().warn(f"map service {client.srv_name} timed out", throttle_duration_sec=5.0)
             return None
-        resp = future.result()
-        if resp is None or not resp.success:
-            msg = resp.message if resp is not None else "no response"
+        if not resp.success:
             self.node.get_logger().warn(
-                f"map service {client.srv_name} failed: {msg}", throttle_duration_sec=5.0
+                f"map service {client.srv_name} failed: {resp.message}", throttle_duration_sec=5.0
             )
             return None
         return resp

@@ -34,6 +34,7 @@ from visualization_msgs.msg import MarkerArray
 from argo_common.ros.conversions import pointcloud2_to_array, time_to_ns, transform_to_se3
 from argo_common.ros.qos import RELIABLE_QOS, SENSOR_QOS, TF_STATIC_QOS
 from argo_common.ros.run import run_node
+from argo_common.ros.services import call_with_timeout
 from argo_msgs.msg import TrackedObjectArray
 from argo_msgs.srv import GetLaneSegments, GetLanesInBox, GetLocalMap, GetNearestCenterline
 from argo_tracker import conversions as conv
@@ -201,13 +202,10 @@ class TrackerNode(Node):
         if not client.wait_for_service(timeout_sec=timeout):
             self._map_down_until = time.monotonic() + float(self.p["map_service_retry_s"])
             raise MapUnavailableError(f"map service {client.srv_name} not available")
-        future = client.call_async(request)
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout) or future.result() is None:
+        resp = call_with_timeout(client, request, timeout)
+        if resp is None:
             self._map_down_until = time.monotonic() + float(self.p["map_service_retry_s"])
             raise MapUnavailableError(f"map service {client.srv_name} did not answer in {timeout} s")
-        resp = future.result()
         if hasattr(resp, "success") and not resp.success:
             raise MapUnavailableError(f"map service {client.srv_name}: {resp.message}")
         return resp
