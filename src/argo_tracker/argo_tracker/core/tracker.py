@@ -212,6 +212,15 @@ def follow_lanes(
     return ok
 
 
+def _along_across(d: NDArrayFloat, yaw: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """Signed components of the offsets ``d`` (..., 2) along and across the headings ``yaw``
+    (broadcast against ``d[..., 0]``)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    along: NDArrayFloat = d[..., 0] * c + d[..., 1] * s
+    across: NDArrayFloat = -d[..., 0] * s + d[..., 1] * c
+    return along, across
+
+
 def duplicate_tracks(
     tracks: list[Track], box_size_m: tuple[float, float, float], overlap: float = 1.0
 ) -> np.ndarray:
@@ -227,9 +236,7 @@ def duplicate_tracks(
     xy = np.array([tr.xy for tr in tracks])
     yaw = np.array([tr.yaw_rad for tr in tracks])
     d = xy[None, :, :] - xy[:, None, :]  # (T, T, 2): j relative to i
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    along = d[..., 0] * c + d[..., 1] * s
-    across = -d[..., 0] * s + d[..., 1] * c
+    along, across = _along_across(d, yaw[:, None])
     inside = (np.abs(along) <= 0.5 * overlap * box_size_m[0]) & (
         np.abs(across) <= 0.5 * overlap * box_size_m[1]
     )
@@ -264,11 +271,9 @@ def _inside_track_boxes(
     t_xy = np.array([tr.xy for tr in tracks])
     yaw = np.array([tr.yaw_rad for tr in tracks])
     d = np.asarray(xy)[:, None, :] - t_xy[None, :, :]  # (K, T, 2)
-    c, s = np.cos(yaw), np.sin(yaw)
-    along = d[..., 0] * c + d[..., 1] * s
-    across = -d[..., 0] * s + d[..., 1] * c
+    along, across = _along_across(d, yaw)
     inside = (np.abs(along) <= 0.5 * box_size_m[0] + margin_m) & (np.abs(across) <= 0.5 * box_size_m[1])
-    return inside.any(axis=1)
+    return np.asarray(inside.any(axis=1), dtype=bool)
 
 
 class Tracker:
@@ -708,8 +713,7 @@ class Tracker:
         if ac.sibling_handover_max_hits < 2 or not est:
             return [0] * len(xy)
         rel = xy[:, None, :] - np.array([tr.xy for tr in est])[None]  # (K, E, 2)
-        yaw = np.array([tr.yaw_rad for tr in est])
-        lateral = np.abs(-rel[..., 0] * np.sin(yaw) + rel[..., 1] * np.cos(yaw))
+        lateral = np.abs(_along_across(rel, np.array([tr.yaw_rad for tr in est]))[1])
         d = np.where(lateral <= ac.reid_lateral_gate_m, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
         k = np.argmin(d, axis=1)
         return [est[n].track_id if d[i, n] <= ac.recovery_gate_m else 0 for i, n in enumerate(k)]
@@ -866,10 +870,10 @@ class Tracker:
         margin = self.config.detection.oversize_margin_m
         xy = np.array([tr.xy for tr in self.tracks])  # (T, 2)
         d = xy[:, None, :] - boxes[None, :, :2]  # (T, M, 2)
-        c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
-        along = np.abs(d[..., 0] * c + d[..., 1] * s)
-        across = np.abs(-d[..., 0] * s + d[..., 1] * c)
-        inside = (along <= 0.5 * boxes[:, 2] + margin) & (across <= 0.5 * boxes[:, 3] + margin)
+        along, across = _along_across(d, boxes[:, 4])
+        inside = (np.abs(along) <= 0.5 * boxes[:, 2] + margin) & (
+            np.abs(across) <= 0.5 * boxes[:, 3] + margin
+        )
         for tr, hit in zip(self.tracks, np.asarray(inside.any(axis=1), dtype=bool).tolist()):
             tr.large = tr.large or (bool(hit) and tr.misses > 0)
 
