@@ -73,6 +73,39 @@ def test_recovery_pass_keeps_the_id_of_a_car_that_ran_ahead() -> None:
     assert len(tracker._recover(first, np.zeros((1, 2)), dets).matches) == 0
 
 
+def test_allowed_mask_forbids_pairs() -> None:
+    a = associate(
+        np.array([[0.0, 0.0]]), np.array([[0.5, 0.0], [1.0, 0.0]]), 2.0, allowed=np.array([[False, True]])
+    )
+    assert a.matches.tolist() == [[0, 1]] and a.unmatched_detections.tolist() == [0]
+
+
+def test_recovery_pass_never_takes_the_car_beside_an_established_track() -> None:
+    """association.recovery_lateral_gate_m (3 m): a coasting established track (30 hits, heading
+    +x) does not take a detection 4.2 m beside its heading (the car in the next lane, 4.3 m away,
+    inside the 6 m second-pass gate: seed 260), but still takes one 5 m ahead of it (a car that
+    ran ahead). A young track (under moving_lateral_min_hits), or the test off, takes either."""
+    from argo_tracker.core.config import TrackerConfig
+    from argo_tracker.core.detection import Detections
+    from argo_tracker.core.motion import make_kalman_filter
+    from argo_tracker.core.tracker import Track, Tracker
+
+    beside = Detections(center_m=np.array([[-1.0, 4.2, 0.8]]))
+    ahead = Detections(center_m=np.array([[5.0, 0.6, 0.8]]))
+    for hits, lateral_gate, takes_beside in ((30, 3.0, False), (5, 3.0, True), (30, 0.0, True)):
+        cfg = TrackerConfig()
+        cfg.association.recovery_lateral_gate_m = lateral_gate
+        tracker = Tracker(cfg, None)
+        tracker.tracks = [
+            Track(1, make_kalman_filter(np.zeros(2)), 0.8, 0.0, np.zeros((3, 2)), 0, 30, hits=hits, misses=2)
+        ]
+        for dets, expected in ((beside, takes_beside), (ahead, True)):
+            first = associate(np.zeros((1, 2)), dets.center_m[:, :2], cfg.association.gate_m)
+            assert len(first.matches) == 0
+            rec = tracker._recover(first, np.zeros((1, 2)), dets)
+            assert (rec.matches.tolist() == [[0, 0]]) is expected, (hits, lateral_gate, dets.center_m)
+
+
 def test_recovery_pass_keeps_a_two_hit_track_whose_first_velocity_was_wrong() -> None:
     """association.recovery_min_hits = 2: a distant car born on a single face and seen next as
     an L (centroid jump: a first velocity of ~15 m/s the wrong way) is predicted 4.3 m off its

@@ -63,6 +63,7 @@ tracker_node:
     association.gate_m: 3.5
     association.recovery_gate_m: 6.0
     association.recovery_min_hits: 2
+    association.recovery_lateral_gate_m: 3.0
     association.moving_lateral_gate_m: 3.0
     association.moving_lateral_min_hits: 10
     association.max_coast_frames: 5
@@ -100,6 +101,11 @@ tracker_node:
     motion.coast_follow_lane: true
     motion.coast_lane_min_confidence: 0.3
     motion.coast_lane_max_angle_deg: 30.0
+    motion.turn_rate_window_s: 0.8
+    motion.turn_rate_min_measurements: 4
+    motion.turn_rate_min_speed_mps: 2.0
+    motion.max_turn_rate_radps: 0.7
+    motion.turn_rate_coast_decay: 0.8
     orientation.lane_snap: true
     orientation.lane_snap_max_points: 600
     orientation.lane_snap_min_confidence: 0.3

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from argo_common.core.typing import NDArrayFloat
+from argo_common.core.typing import NDArrayBool, NDArrayFloat
 
 
 @dataclass
@@ -24,10 +24,11 @@ def associate(
     detection_xy: NDArrayFloat,
     gate_m: float,
     penalty_m: NDArrayFloat | None = None,
+    allowed: NDArrayBool | None = None,
 ) -> Association:
-    """Minimum-total-distance one-to-one matching; pairs farther than ``gate_m`` never match.
-    ``penalty_m`` (T,) is added to each track's distances in the assignment cost only (the gate
-    and the returned distances are the plain ones).
+    """Minimum-total-distance one-to-one matching; pairs farther than ``gate_m`` (or, when given,
+    not ``allowed`` (T, D)) never match. ``penalty_m`` (T,) is added to each track's distances
+    in the assignment cost only (the gate and the returned distances are the plain ones).
 
     Gated pairs get a cost above any feasible assignment, so the solver never trades a feasible
     match for them; they are then removed from the result.
@@ -40,6 +41,8 @@ def associate(
         )
     dist = cdist(t, d)
     feasible = dist <= gate_m
+    if allowed is not None:
+        feasible &= np.asarray(allowed, dtype=bool).reshape(feasible.shape)
     pen = np.zeros(len(t)) if penalty_m is None else np.asarray(penalty_m, dtype=np.float64).reshape(-1)
     big = (gate_m + float(pen.max(initial=0.0))) * (len(t) + len(d) + 1) + 1.0
     cost = np.where(feasible, dist + pen[:, None], big)

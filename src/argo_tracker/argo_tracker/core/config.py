@@ -107,6 +107,12 @@ class AssociationConfig:
     #: velocity (a single face seen next as an L: a centroid jump) can be metres off.
     recovery_gate_m: float = 6.0
     recovery_min_hits: int = 2
+    #: ... where a track with at least ``moving_lateral_min_hits`` hits never takes a detection
+    #: more than this far beside its heading (0: no such test): the car in the next lane, or the
+    #: one stopped beside a stopped car, is not a car that ran ahead of its prediction. (Turning
+    #: tracks lag sideways; the turn-rate prediction, ``motion.turn_rate_window_s``, keeps them
+    #: on the arc.)
+    recovery_lateral_gate_m: float = 3.0
     #: A lost moving track (``reid_moving_min_speed_mps``) is never re-identified, even within
     #: ``gate_m``, with a detection farther than this beside its heading: a hidden car turns up
     #: ahead of or behind its prediction, not a lane width (3.5 m) sideways in the next lane
@@ -203,6 +209,16 @@ class MotionConfig:
     coast_follow_lane: bool = True
     coast_lane_min_confidence: float = 0.3
     coast_lane_max_angle_deg: float = 30.0
+    #: Coordinated-turn prediction: a track's yaw rate is the turn of its ICP velocity
+    #: measurements over the last ``turn_rate_window_s`` (0: off, plain constant velocity), from
+    #: at least ``turn_rate_min_measurements`` of them, each at least ``turn_rate_min_speed_mps``
+    #: fast; clipped to ``max_turn_rate_radps`` and multiplied by ``turn_rate_coast_decay`` for
+    #: each sweep without a velocity measurement.
+    turn_rate_window_s: float = 0.8
+    turn_rate_min_measurements: int = 4
+    turn_rate_min_speed_mps: float = 2.0
+    max_turn_rate_radps: float = 0.7
+    turn_rate_coast_decay: float = 0.8
 
 
 @dataclass
@@ -350,6 +366,7 @@ DESCRIPTIONS: dict[str, str] = {
     "association.gate_m": "Hungarian association gate on centroid distance (m)",
     "association.recovery_gate_m": "second-pass gate for established unmatched tracks (m; <= gate_m: off)",
     "association.recovery_min_hits": "tracks with at least this many hits get the second pass",
+    "association.recovery_lateral_gate_m": "second pass: a track with moving_lateral_min_hits hits takes no detection farther than this beside its heading (m; 0: off)",
     "association.tentative_penalty_m": "assignment cost added to tracks not yet reported (m; 0: plain Hungarian)",
     "association.moving_lateral_gate_m": "re-id: a lost moving track's detection at most this far beside its heading, even within gate_m (m; 0: off)",
     "association.moving_lateral_min_hits": "the moving lateral gate applies to tracks with at least this many hits",
@@ -386,6 +403,11 @@ DESCRIPTIONS: dict[str, str] = {
     "motion.coast_follow_lane": "unobserved tracks on a lane keep only the along-lane part of their velocity",
     "motion.coast_lane_min_confidence": "coasting along the lane needs at least this lane-direction confidence",
     "motion.coast_lane_max_angle_deg": "coast along the lane only when the velocity is within this angle of it (deg)",
+    "motion.turn_rate_window_s": "turn-aware prediction: yaw rate from the ICP velocities' turn over this long (s; 0: off)",
+    "motion.turn_rate_min_measurements": "turn-aware prediction: at least this many ICP velocities in the window",
+    "motion.turn_rate_min_speed_mps": "turn-aware prediction: only for tracks at least this fast (m/s)",
+    "motion.max_turn_rate_radps": "turn-aware prediction: yaw rate clipped to this (rad/s)",
+    "motion.turn_rate_coast_decay": "turn-aware prediction: yaw rate multiplied by this per sweep without an ICP velocity",
     "motion.icp_min_width_m": "use ICP velocities only from segments at least this wide (m)",
     "orientation.lane_snap": "snap headings to the lane direction (paper)",
     "orientation.lane_snap_max_points": "snap only segments with at most this many points",

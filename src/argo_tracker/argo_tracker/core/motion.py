@@ -135,6 +135,8 @@ def make_kalman_filter(
     kf.Q = np.zeros((4, 4))
     kf.model = model
     kf.accel_var = accel_std_mps2**2
+    #: Yaw rate (rad/s) the "cv" prediction turns the velocity by (a coordinated turn); 0: straight.
+    kf.turn_rate = 0.0
     return kf
 
 
@@ -154,9 +156,38 @@ def _transition(model: str, dt: float, accel_var: float) -> tuple[np.ndarray, np
     return f, q
 
 
+def turn_transitions(f: np.ndarray, turn_rate: NDArrayFloat, dt: float) -> np.ndarray:
+    """Per-filter (T, 4, 4) transitions: the constant-velocity ``f`` over ``dt`` with the velocity
+    turned at ``turn_rate`` (T,) rad/s (coordinated turn with a known rate: position advanced along
+    the arc, velocity rotated). A rate of 0 gives ``f`` itself."""
+    w = np.asarray(turn_rate, dtype=np.float64)
+    out = np.repeat(f[None], len(w), axis=0)
+    turning = np.abs(w) > 1e-6
+    if not turning.any():
+        return out
+    wt = w[turning] * dt
+    c, s = np.cos(wt), np.sin(wt)
+    a = s / w[turning]  # integral of cos over the step
+    b = (1.0 - c) / w[turning]  # integral of sin over the step
+    block = np.empty((len(wt), 4, 4))
+    block[:] = np.eye(4)
+    block[:, 0, 2], block[:, 0, 3] = a, -b
+    block[:, 1, 2], block[:, 1, 3] = b, a
+    block[:, 2, 2], block[:, 2, 3] = c, -s
+    block[:, 3, 2], block[:, 3, 3] = s, c
+    out[turning] = block
+    return out
+
+
 def predict(kf: KalmanFilter, dt_s: float) -> None:
-    """Predict over ``dt_s`` with the filter's model."""
-    kf.F, kf.Q = _transition(kf.model, round(max(float(dt_s), 1e-3), 6), float(kf.accel_var))
+    """Predict over ``dt_s`` with the filter's model (and its turn rate), by filterpy."""
+    dt = round(max(float(dt_s), 1e-3), 6)
+    f, kf.Q = _transition(kf.model, dt, float(kf.accel_var))
+    kf.F = (
+        turn_transitions(f, np.array([float(getattr(kf, "turn_rate", 0.0))]), dt)[0]
+        if kf.model == "cv"
+        else f
+    )
     kf.predict()
 
 
@@ -177,14 +208,20 @@ def update(kf: KalmanFilter, xy: NDArrayFloat, velocity: NDArrayFloat | None) ->
 
 def predict_batch(kfs: list[KalmanFilter], dt_s: float) -> None:
     """``predict`` for many filters at once (the same equations as ``KalmanFilter.predict``:
-    x = F x, P = F P F' + Q), as stacked (T, 4) / (T, 4, 4) arrays written back to each filter."""
+    x = F x, P = F P F' + Q), as stacked (T, 4) / (T, 4, 4) arrays written back to each filter.
+    A "cv" filter with a non-zero ``turn_rate`` gets its own coordinated-turn F."""
+    dt = round(max(float(dt_s), 1e-3), 6)
     for model in {kf.model for kf in kfs}:
         group = [kf for kf in kfs if kf.model == model]
         for accel_var in {float(kf.accel_var) for kf in group}:
             sub = [kf for kf in group if float(kf.accel_var) == accel_var]
-            f, q = _transition(model, round(max(float(dt_s), 1e-3), 6), accel_var)
-            x = np.stack([kf.x for kf in sub]) @ f.T
-            p = f @ np.stack([kf.P for kf in sub]) @ f.T + q
+            f, q = _transition(model, dt, accel_var)
+            if model == "cv":
+                fs = turn_transitions(f, np.array([float(getattr(kf, "turn_rate", 0.0)) for kf in sub]), dt)
+            else:
+                fs = np.repeat(f[None], len(sub), axis=0)
+            x = np.einsum("tij,tj->ti", fs, np.stack([kf.x for kf in sub]))
+            p = fs @ np.stack([kf.P for kf in sub]) @ fs.transpose(0, 2, 1) + q
             for k, kf in enumerate(sub):
                 kf.x, kf.P = x[k], p[k]
 

@@ -60,6 +60,9 @@ class Track:
     #: Filtered velocities of its last observations (``association.reid_peak_speed_frames``):
     #: the re-id reach envelope's peak speed.
     recent_velocities: list[NDArrayFloat] = field(default_factory=list)
+    #: Its last ICP velocity measurements, (time ns, vx, vy) each: its yaw rate
+    #: (``motion.turn_rate_window_s``).
+    measured_velocities: list[tuple[int, float, float]] = field(default_factory=list)
     #: The established track it was born beside (a second fragment of that car?), or 0.
     sibling_id: int = 0
     #: Revived through the reach envelope (the least trusted re-id gate): not reported until a
@@ -90,17 +93,56 @@ class Track:
             self.recent_velocities.append(self.velocity_xy.copy())
             del self.recent_velocities[:-n]
 
-    def peak_velocity(self) -> NDArrayFloat:
-        """The fastest of the recent filtered velocities, or the current one (2,)."""
-        vs = [*self.recent_velocities, self.velocity_xy]
+    def measure_turn_rate(
+        self,
+        velocity: NDArrayFloat,
+        timestamp_ns: int,
+        window_s: float,
+        min_measurements: int,
+        min_speed_mps: float,
+    ) -> float:
+        """Remember an ICP velocity measurement; return the yaw rate (rad/s) of the measured
+        velocities of the last ``window_s``: the least-squares slope of their heading over time,
+        0 unless there are at least ``min_measurements`` of them, each at least ``min_speed_mps``
+        fast. From the measurements, not the filtered velocity: the prediction, turned by this
+        rate, would feed back into its own estimate."""
+        self.measured_velocities.append((int(timestamp_ns), float(velocity[0]), float(velocity[1])))
+        oldest = int(timestamp_ns) - int(window_s * 1e9)
+        self.measured_velocities = [m for m in self.measured_velocities if m[0] > oldest]
+        if window_s <= 0 or len(self.measured_velocities) < max(min_measurements, 2):
+            return 0.0
+        m = np.array(self.measured_velocities, dtype=np.float64)
+        if float(np.hypot(m[:, 1], m[:, 2]).min()) < min_speed_mps:
+            return 0.0
+        t = (m[:, 0] - m[-1, 0]) * 1e-9
+        t -= t.mean()
+        denom = float(t @ t)
+        if denom <= 0:
+            return 0.0
+        heading = np.unwrap(np.arctan2(m[:, 2], m[:, 1]))
+        return float(t @ (heading - heading.mean())) / denom
+
+    def peak_velocity(self, frames: int | None = None) -> NDArrayFloat:
+        """The fastest of the last ``frames`` (default all) remembered filtered velocities, or the
+        current one (2,)."""
+        recent = (
+            self.recent_velocities
+            if frames is None
+            else self.recent_velocities[-frames:]
+            if frames > 0
+            else []
+        )
+        vs = [*recent, self.velocity_xy]
         return vs[int(np.argmax([float(np.hypot(v[0], v[1])) for v in vs]))]
 
-    def reach_motion(self, use_peak: bool = True) -> tuple[float, float, NDArrayFloat]:
+    def reach_motion(
+        self, use_peak: bool = True, frames: int | None = None
+    ) -> tuple[float, float, NDArrayFloat]:
         """(current speed, the faster of it and the recent peak speed, the heading a hidden car
         is searched along: the current velocity's, unless its speed fell under half the peak, as
         when the estimate collapsed while the car went out of sight: then the peak's)."""
         speed = float(np.hypot(*self.velocity_xy))
-        peak = self.peak_velocity() if use_peak else self.velocity_xy
+        peak = self.peak_velocity(frames) if use_peak else self.velocity_xy
         v_hi = max(speed, float(np.hypot(*peak)))
         return speed, v_hi, self.velocity_xy if speed >= 0.5 * v_hi else peak
 
@@ -496,11 +538,24 @@ class Tracker:
             [self.tracks[i].kf for i in matched_t], dets.center_m[matched_d, :2], velocities, has_velocity
         )
         ac = cfg.association
-        for i, j in zip(matched_t.tolist(), matched_d.tolist()):
-            self.tracks[i].observed(dets, j, timestamp_ns)
-            self.tracks[i].remember_velocity(ac.reid_peak_speed_frames)
+        for k, (i, j) in enumerate(zip(matched_t.tolist(), matched_d.tolist())):
+            tr = self.tracks[i]
+            tr.observed(dets, j, timestamp_ns)
+            tr.remember_velocity(ac.reid_peak_speed_frames)
+            if mc.turn_rate_window_s > 0 and has_velocity[k]:
+                rate = tr.measure_turn_rate(
+                    velocities[k],
+                    timestamp_ns,
+                    mc.turn_rate_window_s,
+                    mc.turn_rate_min_measurements,
+                    mc.turn_rate_min_speed_mps,
+                )
+                tr.kf.turn_rate = float(np.clip(rate, -mc.max_turn_rate_radps, mc.max_turn_rate_radps))
+            else:
+                tr.kf.turn_rate *= mc.turn_rate_coast_decay
         for i in assoc.unmatched_tracks:
             self.tracks[i].misses += 1
+            self.tracks[i].kf.turn_rate *= mc.turn_rate_coast_decay
         points_yaw = np.full(len(self.tracks), np.nan)
         num_points = np.array([tr.num_points for tr in self.tracks], dtype=np.int64)
         if len(matched_t):
@@ -636,7 +691,13 @@ class Tracker:
         if not len(ut):
             return assoc
         ud = assoc.unmatched_detections
-        second = associate(track_xy[ut], dets.center_m[ud, :2], ac.recovery_gate_m)
+        allowed = None
+        if ac.recovery_lateral_gate_m > 0:
+            rel = dets.center_m[ud, :2][None, :, :] - track_xy[ut][:, None, :]  # (U, D, 2)
+            lateral = np.abs(_along_across(rel, np.array([self.tracks[i].yaw_rad for i in ut])[:, None])[1])
+            young = np.array([self.tracks[i].hits < ac.moving_lateral_min_hits for i in ut])
+            allowed = young[:, None] | (lateral <= ac.recovery_lateral_gate_m)
+        second = associate(track_xy[ut], dets.center_m[ud, :2], ac.recovery_gate_m, allowed=allowed)
         if not len(second.matches):
             return assoc
         extra = np.stack([ut[second.matches[:, 0]], ud[second.matches[:, 1]]], axis=1)
@@ -746,7 +807,9 @@ class Tracker:
         where it was last seen, as far as it can travel in the re-id frames (at its peak speed,
         accelerating, when the reach envelope is on)."""
         ac = self.config.association
-        _, v_hi, direction = tr.reach_motion(use_peak=ac.reid_envelope_accel_mps2 >= 0)
+        _, v_hi, direction = tr.reach_motion(
+            use_peak=ac.reid_envelope_accel_mps2 >= 0, frames=ac.reid_peak_speed_frames
+        )
         stopped = v_hi < ac.reid_moving_min_speed_mps
         tr.paths = []
         if self.map is None or not np.isfinite(tr.seen_xy).all():
@@ -825,7 +888,7 @@ class Tracker:
         ``gate_m``."""
         ac = self.config.association
         k = len(xy)
-        speed, v_hi, direction = tr.reach_motion()
+        speed, v_hi, direction = tr.reach_motion(frames=ac.reid_peak_speed_frames)
         stopped = v_hi < ac.reid_moving_min_speed_mps
         if not np.isfinite(tr.seen_xy).all() or (
             stopped and not (ac.reid_envelope_from_stop and ac.reid_lane_paths and tr.paths)
