@@ -8,6 +8,7 @@ A timestamp that goes backwards (a log replayed in a loop) resets the tracker.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -106,21 +107,30 @@ class Track:
         0 unless there are at least ``min_measurements`` of them, each at least ``min_speed_mps``
         fast. From the measurements, not the filtered velocity: the prediction, turned by this
         rate, would feed back into its own estimate."""
-        self.measured_velocities.append((int(timestamp_ns), float(velocity[0]), float(velocity[1])))
-        oldest = int(timestamp_ns) - int(window_s * 1e9)
-        self.measured_velocities = [m for m in self.measured_velocities if m[0] > oldest]
-        if window_s <= 0 or len(self.measured_velocities) < max(min_measurements, 2):
+        # Plain floats: a handful of samples per track, where numpy's per-call cost would dominate.
+        ts = int(timestamp_ns)
+        m = self.measured_velocities
+        m.append((ts, float(velocity[0]), float(velocity[1])))
+        oldest = ts - int(window_s * 1e9)
+        while m and m[0][0] <= oldest:
+            m.pop(0)
+        if window_s <= 0 or len(m) < max(min_measurements, 2):
             return 0.0
-        m = np.array(self.measured_velocities, dtype=np.float64)
-        if float(np.hypot(m[:, 1], m[:, 2]).min()) < min_speed_mps:
+        if min(math.hypot(vx, vy) for _, vx, vy in m) < min_speed_mps:
             return 0.0
-        t = (m[:, 0] - m[-1, 0]) * 1e-9
-        t -= t.mean()
-        denom = float(t @ t)
+        t = [(tk - ts) * 1e-9 for tk, _, _ in m]
+        heading, prev = [], 0.0
+        for k, (_, vx, vy) in enumerate(m):
+            h = math.atan2(vy, vx)
+            if k:  # unwrap
+                h = prev + (h - prev + math.pi) % (2.0 * math.pi) - math.pi
+            heading.append(h)
+            prev = h
+        t_mean, h_mean = sum(t) / len(t), sum(heading) / len(heading)
+        denom = sum((tk - t_mean) ** 2 for tk in t)
         if denom <= 0:
             return 0.0
-        heading = np.unwrap(np.arctan2(m[:, 2], m[:, 1]))
-        return float(t @ (heading - heading.mean())) / denom
+        return sum((tk - t_mean) * (hk - h_mean) for tk, hk in zip(t, heading)) / denom
 
     def peak_velocity(self, frames: int | None = None) -> NDArrayFloat:
         """The fastest of the last ``frames`` (default all) remembered filtered velocities, or the
@@ -550,7 +560,7 @@ class Tracker:
                     mc.turn_rate_min_measurements,
                     mc.turn_rate_min_speed_mps,
                 )
-                tr.kf.turn_rate = float(np.clip(rate, -mc.max_turn_rate_radps, mc.max_turn_rate_radps))
+                tr.kf.turn_rate = max(-mc.max_turn_rate_radps, min(rate, mc.max_turn_rate_radps))
             else:
                 tr.kf.turn_rate *= mc.turn_rate_coast_decay
         for i in assoc.unmatched_tracks:
