@@ -84,7 +84,8 @@ def test_recovery_pass_never_takes_the_car_beside_an_established_track() -> None
     """association.recovery_lateral_gate_m (3 m): a coasting established track (30 hits, heading
     +x) does not take a detection 4.2 m beside its heading (the car in the next lane, 4.3 m away,
     inside the 6 m second-pass gate: seed 260), but still takes one 5 m ahead of it (a car that
-    ran ahead). A young track (under moving_lateral_min_hits), or the test off, takes either."""
+    ran ahead). A young track (under moving_lateral_min_hits), one in an intersection (turning:
+    its heading lags, seed 220), or the test off, takes either."""
     from argo_tracker.core.config import TrackerConfig
     from argo_tracker.core.detection import Detections
     from argo_tracker.core.motion import make_kalman_filter
@@ -92,18 +93,20 @@ def test_recovery_pass_never_takes_the_car_beside_an_established_track() -> None
 
     beside = Detections(center_m=np.array([[-1.0, 4.2, 0.8]]))
     ahead = Detections(center_m=np.array([[5.0, 0.6, 0.8]]))
-    for hits, lateral_gate, takes_beside in ((30, 3.0, False), (5, 3.0, True), (30, 0.0, True)):
+    cases = ((30, 3.0, False, False), (5, 3.0, False, True), (30, 3.0, True, True), (30, 0.0, False, True))
+    for hits, lateral_gate, in_intersection, takes_beside in cases:
         cfg = TrackerConfig()
         cfg.association.recovery_lateral_gate_m = lateral_gate
         tracker = Tracker(cfg, None)
         tracker.tracks = [
             Track(1, make_kalman_filter(np.zeros(2)), 0.8, 0.0, np.zeros((3, 2)), 0, 30, hits=hits, misses=2)
         ]
+        tracker.tracks[0].in_intersection = in_intersection
         for dets, expected in ((beside, takes_beside), (ahead, True)):
             first = associate(np.zeros((1, 2)), dets.center_m[:, :2], cfg.association.gate_m)
             assert len(first.matches) == 0
             rec = tracker._recover(first, np.zeros((1, 2)), dets)
-            assert (rec.matches.tolist() == [[0, 0]]) is expected, (hits, lateral_gate, dets.center_m)
+            assert (rec.matches.tolist() == [[0, 0]]) is expected, (hits, lateral_gate, in_intersection)
 
 
 def test_recovery_pass_keeps_a_two_hit_track_whose_first_velocity_was_wrong() -> None:

@@ -107,11 +107,11 @@ class AssociationConfig:
     #: velocity (a single face seen next as an L: a centroid jump) can be metres off.
     recovery_gate_m: float = 6.0
     recovery_min_hits: int = 2
-    #: ... where a track with at least ``moving_lateral_min_hits`` hits never takes a detection
-    #: more than this far beside its heading (0: no such test): the car in the next lane, or the
-    #: one stopped beside a stopped car, is not a car that ran ahead of its prediction. (Turning
-    #: tracks lag sideways; the turn-rate prediction, ``motion.turn_rate_window_s``, keeps them
-    #: on the arc.)
+    #: ... where a track with at least ``moving_lateral_min_hits`` hits, outside an
+    #: intersection, never takes a detection more than this far beside its heading (0: no such
+    #: test): the car in the next lane, or the one stopped beside a stopped car, is not a car that
+    #: ran ahead of its prediction. (In an intersection a turning car's track lags its turn
+    #: sideways, most of all when the car turned while hidden.)
     recovery_lateral_gate_m: float = 3.0
     #: A lost moving track (``reid_moving_min_speed_mps``) is never re-identified, even within
     #: ``gate_m``, with a detection farther than this beside its heading: a hidden car turns up
@@ -366,7 +366,7 @@ DESCRIPTIONS: dict[str, str] = {
     "association.gate_m": "Hungarian association gate on centroid distance (m)",
     "association.recovery_gate_m": "second-pass gate for established unmatched tracks (m; <= gate_m: off)",
     "association.recovery_min_hits": "tracks with at least this many hits get the second pass",
-    "association.recovery_lateral_gate_m": "second pass: a track with moving_lateral_min_hits hits takes no detection farther than this beside its heading (m; 0: off)",
+    "association.recovery_lateral_gate_m": "second pass: a track with moving_lateral_min_hits hits, outside intersections, takes no detection farther than this beside its heading (m; 0: off)",
     "association.tentative_penalty_m": "assignment cost added to tracks not yet reported (m; 0: plain Hungarian)",
     "association.moving_lateral_gate_m": "re-id: a lost moving track's detection at most this far beside its heading, even within gate_m (m; 0: off)",
     "association.moving_lateral_min_hits": "the moving lateral gate applies to tracks with at least this many hits",

@@ -70,6 +70,9 @@ class Track:
     #: second detection confirms it (as a new track), so clutter that revives an old track once
     #: gives no run of coasting false positives.
     probation: bool = False
+    #: Its last lane lookup put it inside an intersection (where cars turn: the second pass's
+    #: lateral test does not apply).
+    in_intersection: bool = False
     #: Followed pieces of a truck or bus (``DetectionConfig.oversize_min_height_m``): never reported.
     large: bool = False
 
@@ -640,6 +643,8 @@ class Tracker:
                 lanes_all = self.map.lane_info(np.array([tr.xy for tr in hidden]))
             except MapUnavailableError as exc:  # a map server gone mid-run: track on without lanes
                 map_error = str(exc)
+        for tr, flag in zip(hidden, np.asarray(lanes_all.in_intersection, dtype=bool)):
+            tr.in_intersection = bool(flag)
         if mc.coast_follow_lane and mc.model == "cv" and hidden:
             unobserved = np.array([tr.misses > 0 for tr in hidden])
             if unobserved.any():
@@ -705,8 +710,13 @@ class Tracker:
         if ac.recovery_lateral_gate_m > 0:
             rel = dets.center_m[ud, :2][None, :, :] - track_xy[ut][:, None, :]  # (U, D, 2)
             lateral = np.abs(_along_across(rel, np.array([self.tracks[i].yaw_rad for i in ut])[:, None])[1])
-            young = np.array([self.tracks[i].hits < ac.moving_lateral_min_hits for i in ut])
-            allowed = young[:, None] | (lateral <= ac.recovery_lateral_gate_m)
+            free = np.array(
+                [
+                    self.tracks[i].hits < ac.moving_lateral_min_hits or self.tracks[i].in_intersection
+                    for i in ut
+                ]
+            )
+            allowed = free[:, None] | (lateral <= ac.recovery_lateral_gate_m)
         second = associate(track_xy[ut], dets.center_m[ud, :2], ac.recovery_gate_m, allowed=allowed)
         if not len(second.matches):
             return assoc
