@@ -135,27 +135,17 @@ class Track:
             return 0.0
         return sum((tk - t_mean) * (hk - h_mean) for tk, hk in zip(t, heading)) / denom
 
-    def peak_velocity(self, frames: int | None = None) -> NDArrayFloat:
-        """The fastest of the last ``frames`` (default all) remembered filtered velocities, or the
-        current one (2,)."""
-        recent = (
-            self.recent_velocities
-            if frames is None
-            else self.recent_velocities[-frames:]
-            if frames > 0
-            else []
-        )
-        vs = [*recent, self.velocity_xy]
+    def peak_velocity(self) -> NDArrayFloat:
+        """The fastest of the recent filtered velocities, or the current one (2,)."""
+        vs = [*self.recent_velocities, self.velocity_xy]
         return vs[int(np.argmax([float(np.hypot(v[0], v[1])) for v in vs]))]
 
-    def reach_motion(
-        self, use_peak: bool = True, frames: int | None = None
-    ) -> tuple[float, float, NDArrayFloat]:
+    def reach_motion(self, use_peak: bool = True) -> tuple[float, float, NDArrayFloat]:
         """(current speed, the faster of it and the recent peak speed, the heading a hidden car
         is searched along: the current velocity's, unless its speed fell under half the peak, as
         when the estimate collapsed while the car went out of sight: then the peak's)."""
         speed = float(np.hypot(*self.velocity_xy))
-        peak = self.peak_velocity(frames) if use_peak else self.velocity_xy
+        peak = self.peak_velocity() if use_peak else self.velocity_xy
         v_hi = max(speed, float(np.hypot(*peak)))
         return speed, v_hi, self.velocity_xy if speed >= 0.5 * v_hi else peak
 
@@ -827,9 +817,7 @@ class Tracker:
         where it was last seen, as far as it can travel in the re-id frames (at its peak speed,
         accelerating, when the reach envelope is on)."""
         ac = self.config.association
-        _, v_hi, direction = tr.reach_motion(
-            use_peak=ac.reid_envelope_accel_mps2 >= 0, frames=ac.reid_peak_speed_frames
-        )
+        _, v_hi, direction = tr.reach_motion(use_peak=ac.reid_envelope_accel_mps2 >= 0)
         stopped = v_hi < ac.reid_moving_min_speed_mps
         tr.paths = []
         if self.map is None or not np.isfinite(tr.seen_xy).all():
@@ -908,7 +896,7 @@ class Tracker:
         ``gate_m``."""
         ac = self.config.association
         k = len(xy)
-        speed, v_hi, direction = tr.reach_motion(frames=ac.reid_peak_speed_frames)
+        speed, v_hi, direction = tr.reach_motion()
         stopped = v_hi < ac.reid_moving_min_speed_mps
         if not np.isfinite(tr.seen_xy).all() or (
             stopped and not (ac.reid_envelope_from_stop and ac.reid_lane_paths and tr.paths)
